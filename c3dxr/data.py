@@ -7,11 +7,20 @@ block of frames is a single ``np.frombuffer`` and every conversion is a whole-ar
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
+from types import ModuleType
+from typing import Any
 
 import numpy as np
 
 from .processor import Processor
+
+framecodec: ModuleType | None
+try:  # the compiled frame codec: the same results as the numpy code here, in fewer passes
+    from . import _framecodec as framecodec
+except ImportError:  # built without a C compiler
+    framecodec = None
 
 
 @dataclass(frozen=True)
@@ -38,6 +47,11 @@ class FrameLayout:
                 ("analogs", analog, (self.subsamples, self.channel_count)),
             ]
         )
+
+    @property
+    def vax(self) -> bool:
+        """Whether the words are VAX F floats (float storage of a DEC file)."""
+        return self.is_float and self.processor.name == "dec"
 
     @property
     def frame_bytes(self) -> int:
@@ -114,11 +128,43 @@ def _validity(raw: np.ndarray, layout: FrameLayout, magnitude: np.float32) -> tu
     return valid, word
 
 
+def _word_kind(layout: FrameLayout, analog: bool = False) -> int:
+    """The compiled codec's name for the stored words of ``layout``."""
+    codec: Any = framecodec
+    if layout.is_float:
+        return codec.KIND_VAX if layout.vax else codec.KIND_IEEE
+    return codec.KIND_UINT16 if analog and layout.unsigned_analogs else codec.KIND_INT16
+
+
+def _swap(layout: FrameLayout) -> bool:
+    """Whether the stored words' byte order is not this machine's (VAX words read little-endian)."""
+    order = "<" if layout.vax else layout.processor.byteorder
+    return order != ("<" if sys.byteorder == "little" else ">")
+
+
+def _codec(stored: np.ndarray, *arrays: np.ndarray) -> ModuleType | None:
+    """The compiled codec if it takes these (stored words of any strides and at most 3
+    dimensions, C-contiguous other arrays), else None: the numpy code then does the work."""
+    if framecodec is not None and stored.ndim <= 3 and all(a.flags.c_contiguous for a in arrays):
+        return framecodec
+    return None
+
+
+def _records(raw: np.ndarray) -> np.ndarray:
+    """Point records (..., 4) as the compiled codec takes them: (frame, point, 4)."""
+    return raw.reshape(1, 1, 4) if raw.ndim == 1 else raw[:, None] if raw.ndim == 2 else raw
+
+
 def point_words(raw: np.ndarray, layout: FrameLayout, scale: float) -> np.ndarray:
     """The fourth words of point records reduced to what the residuals and masks need: int16,
     ``mask << 8 | residual byte`` for a valid point and -1 for an invalid one (a negative word,
     or X, Y, Z not all finite).  One array serves coordinates, residuals and camera masks."""
-    valid, word = _validity(raw, layout, np.float32(abs(scale)))
+    magnitude = np.float32(abs(scale))
+    if (codec := _codec(raw)) is not None:
+        out = np.empty(raw.shape[:-1], dtype=np.int16)
+        codec.point_words(_records(raw), _word_kind(layout), _swap(layout), float(magnitude), out)
+        return out
+    valid, word = _validity(raw, layout, magnitude)
     if layout.is_float:
         packed = (((word >> 8) & 0x7F) << 8 | (word & 0xFF)).astype(np.int16)
     else:
@@ -136,12 +182,20 @@ def decode_coordinates(
 ) -> np.ndarray:
     """X, Y, Z of point records (shape (..., 4)) as float32 (..., 3), NaN where invalid.
 
-    Integer storage scales the stored values by ``|scale|``; float storage keeps them.
-    ``words`` (from :func:`point_words`) saves working out which points are valid again.
+    Integer storage scales the stored values by ``|scale|``; float storage keeps them.  If
+    ``words`` (int16, the records' shape without the last axis) is given, it receives the
+    records' :func:`point_words`, which the same pass works out.
     """
     magnitude = np.float32(abs(scale))
     if out is None:
         out = np.empty((*raw.shape[:-1], 3), dtype=np.float32)
+    if words is None:
+        words = np.empty(raw.shape[:-1], dtype=np.int16)
+    if (codec := _codec(raw, words, out)) is not None:
+        kind, swap = _word_kind(layout), _swap(layout)
+        codec.point_coordinates(_records(raw), kind, swap, float(magnitude), words, out)
+        return out
+    words[...] = point_words(raw, layout, scale)
     if layout.is_float:
         if layout.processor.name == "dec":
             out[...] = layout.processor.decode_float(raw[..., :3])
@@ -150,21 +204,20 @@ def decode_coordinates(
     else:
         with np.errstate(over="ignore"):
             np.multiply(raw[..., :3], magnitude, out=out, casting="unsafe")
-    if words is not None:
-        out[words < 0] = np.nan
-        return out
-    _, valid = _word_valid(raw, layout)
-    valid &= _all_finite(out)  # the decoded values: contiguous, so cheaper to test than the records
-    out[~valid] = np.nan
+    out[words < 0] = np.nan
     return out
 
 
 def residuals_from_words(words: np.ndarray, scale: float, out: np.ndarray | None = None) -> np.ndarray:
     """Residuals from :func:`point_words`: the low byte x ``|scale|``, float32, NaN where invalid."""
+    magnitude = np.float32(abs(scale))
     if out is None:
         out = np.empty(words.shape, dtype=np.float32)
+    if (codec := _codec(words, words, out)) is not None:
+        codec.word_residuals(words, float(magnitude), out)
+        return out
     with np.errstate(over="ignore"):
-        np.multiply(words & 0xFF, np.float32(abs(scale)), out=out, casting="unsafe")
+        np.multiply(words & 0xFF, magnitude, out=out, casting="unsafe")
     out[words < 0] = np.nan
     return out
 
@@ -173,28 +226,19 @@ def camera_masks_from_words(words: np.ndarray, out: np.ndarray | None = None) ->
     """Camera masks from :func:`point_words`: bits 8-14 (cameras 1-7), 0 where invalid."""
     if out is None:
         out = np.empty(words.shape, dtype=np.uint8)
+    if (codec := _codec(words, words, out)) is not None:
+        codec.word_masks(words, out)
+        return out
     np.copyto(out, (words >> 8) & 0x7F, casting="unsafe")
     out[words < 0] = 0
     return out
 
 
-def decode_residuals(raw: np.ndarray, layout: FrameLayout, scale: float, out: np.ndarray | None = None) -> np.ndarray:
-    """Residuals of point records: the word's low byte x ``|scale|``, float32, NaN where invalid."""
-    return residuals_from_words(point_words(raw, layout, scale), scale, out)
-
-
-def decode_camera_masks(raw: np.ndarray, layout: FrameLayout, out: np.ndarray | None = None) -> np.ndarray:
-    """Camera masks of point records: bits 8-14 of the word (cameras 1-7), 0 where invalid."""
-    return camera_masks_from_words(point_words(raw, layout, 1.0), out)
-
-
 def decode_points(raw: np.ndarray, layout: FrameLayout, scale: float) -> PointData:
     """Decode the ``points`` field of a block of frames (shape (frame, point, 4))."""
-    return PointData(
-        decode_coordinates(raw, layout, scale),
-        decode_residuals(raw, layout, scale),
-        decode_camera_masks(raw, layout),
-    )
+    words = np.empty(raw.shape[:-1], dtype=np.int16)
+    xyz = decode_coordinates(raw, layout, scale, words=words)  # fills words too
+    return PointData(xyz, residuals_from_words(words, scale), camera_masks_from_words(words))
 
 
 def decode_analogs(
@@ -216,7 +260,12 @@ def decode_analogs(
         offset32 = np.asarray(offset, np.float64).astype(np.float32)
     if out is None:
         out = np.empty(raw.shape, dtype=np.float32)
-    if layout.is_float and layout.processor.name == "dec":
+    if (codec := _codec(raw, out)) is not None and raw.ndim == 3:
+        per_channel = raw.shape[-1:]
+        offset32, factor = (np.ascontiguousarray(np.broadcast_to(v, per_channel)) for v in (offset32, factor))
+        codec.decode_analogs(raw, _word_kind(layout, analog=True), _swap(layout), offset32, factor, out)
+        return out
+    if layout.vax:
         out[...] = layout.processor.decode_float(raw)
     else:
         np.copyto(out, raw, casting="unsafe")
@@ -241,6 +290,17 @@ def encode_points(data: PointData, layout: FrameLayout, scale: float, out: np.nd
     magnitude = np.float32(abs(scale))
     xyz = np.asarray(data.points)
     xyz = xyz if xyz.dtype.kind == "f" else xyz.astype(np.float64)  # float32 stays float32
+    if out is None:
+        out = np.empty((*xyz.shape[:-1], 4), dtype=layout.dtype["points"].base)
+    residuals, masks = np.asarray(data.residuals), np.asarray(data.camera_masks)
+    codec = _codec(out, xyz, residuals, masks)
+    decoded_form = xyz.dtype == np.float32 and residuals.dtype == np.float32 and masks.dtype == np.uint8
+    scalable = layout.is_float or (np.isfinite(magnitude) and magnitude > 0)
+    if codec is not None and decoded_form and scalable and out.ndim == 3 and not layout.vax:
+        kind = codec.KIND_IEEE if layout.is_float else codec.KIND_INT16
+        if not codec.encode_points(xyz, residuals, masks, kind, _swap(layout), float(magnitude), out):
+            raise ValueError("coordinates exceed the int16 range at this POINT:SCALE")
+        return out
     valid = _all_finite(xyz)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # few, small temporaries
         residual = np.array(data.residuals, dtype=np.float32)
@@ -253,9 +313,7 @@ def encode_points(data: PointData, layout: FrameLayout, scale: float, out: np.nd
     word <<= 8
     word |= residual.astype(np.int32)
     word[~valid] = -1
-    if out is None:
-        out = np.empty((*xyz.shape[:-1], 4), dtype=layout.dtype["points"].base)
-    if layout.is_float and layout.processor.name == "dec":
+    if layout.vax:
         out[..., :3] = layout.processor.encode_float(np.where(valid[..., None], xyz, 0.0))
         out[..., 3] = layout.processor.encode_float(word.astype(np.float64))
         return out
@@ -295,6 +353,17 @@ def encode_analogs(
     identity = bool(np.all(factor == 1) and np.all(offset == 0))
     if out is None:
         out = np.empty(np.shape(values), dtype=layout.dtype["analogs"].base)
+    values = np.asarray(values)
+    codec = _codec(out, values)
+    if codec is not None and values.dtype == np.float32 and out.ndim == 3 and not layout.vax:
+        per_channel = out.shape[-1:]
+        offset64 = np.ascontiguousarray(np.broadcast_to(offset, per_channel))
+        factor32 = np.ascontiguousarray(np.broadcast_to(factor, per_channel))
+        kind = _word_kind(layout, analog=True)
+        if not codec.encode_analogs(values, kind, _swap(layout), identity, offset64, factor32, out):
+            low, high = (0, 65535) if layout.unsigned_analogs else (-32768, 32767)
+            raise ValueError(f"analog samples exceed the range {low}..{high} at these ANALOG:SCALE/OFFSET")
+        return out
     if layout.is_float:
         stored = np.asarray(values, np.float64) / factor + offset if not identity else np.asarray(values)
         if layout.processor.name == "dec":

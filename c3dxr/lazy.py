@@ -60,14 +60,18 @@ class FrameSource:
     def words(self, start: int, stop: int, records: np.ndarray) -> np.ndarray:
         """:func:`~c3dxr.data.point_words` of frames ``start:stop`` (all points), kept for the
         next variable that decodes the same block: points, residuals and camera masks share them."""
-        key = (start, stop)
         with self._lock:
-            if key in self._words:
-                self._words.move_to_end(key)
-                return self._words[key]
-        words = point_words(records, self.data.layout, self.data.scale)
+            words = self._words.get((start, stop))
+            if words is not None:
+                self._words.move_to_end((start, stop))
+                return words
+        return self.keep_words(start, stop, point_words(records, self.data.layout, self.data.scale))
+
+    def keep_words(self, start: int, stop: int, words: np.ndarray) -> np.ndarray:
+        """Keep the point words of frames ``start:stop`` (all points) for :meth:`words`."""
         with self._lock:
-            self._words[key] = words
+            self._words[(start, stop)] = words
+            self._words.move_to_end((start, stop))
             while sum(w.nbytes for w in self._words.values()) > WORDS_BYTES and len(self._words) > 1:
                 self._words.popitem(last=False)
         return words
@@ -175,18 +179,24 @@ class FrameArray(BackendArray):
         point = rest[0] if rest else slice(None)
         records = raw["points"][:, point]
         # a whole block of whole frames shares its words between the point variables
-        words = self.source.words(*block, records) if block is not None and point == slice(None) else None
+        shared = block if point == slice(None) else None
         if self.variable in ("residuals", "camera_masks"):
-            if words is None:
+            if shared is not None:
+                words = self.source.words(*shared, records)
+            else:
                 words = point_words(records, data.layout, data.scale)
             if self.variable == "residuals":
                 return residuals_from_words(words, data.scale, out)
             return camera_masks_from_words(words, out)
+        words = np.empty(records.shape[:-1], dtype=np.int16)  # the coordinates' pass works them out too
         axis = tuple(rest[1:])
         if not axis or axis == (slice(None),):
-            return decode_coordinates(records, data.layout, data.scale, out, words)
-        decoded = decode_coordinates(records, data.layout, data.scale, words=words)[(Ellipsis,) + axis]
-        if out is None:
+            decoded = decode_coordinates(records, data.layout, data.scale, out, words)
+        else:
+            decoded = decode_coordinates(records, data.layout, data.scale, words=words)[(Ellipsis,) + axis]
+        if shared is not None:
+            self.source.keep_words(*shared, words)
+        if out is None or decoded is out:
             return decoded
         out[...] = decoded
         return out

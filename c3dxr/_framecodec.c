@@ -1,0 +1,781 @@
+/* Compiled frame codec: the data section's words decoded in tight loops.
+ *
+ * The numpy functions of c3dxr/data.py define what every function here computes; this module
+ * computes the same values, bit for bit, without the temporaries and repeated passes that
+ * numpy needs (the tests compare the two on every corpus file and on generated words).  It is
+ * optional: when it is not built, data.py uses its numpy code.
+ *
+ * Stored words reach it as strided buffers (views of the memory-mapped file), described by a
+ * word kind and a byte-swap flag:
+ *   KIND_INT16   16-bit two's complement integer
+ *   KIND_UINT16  16-bit unsigned integer (analog samples of ANALOG:FORMAT UNSIGNED)
+ *   KIND_IEEE    IEEE 754 single
+ *   KIND_VAX     DEC VAX F_floating: two little-endian 16-bit words, the first holding the
+ *                sign, the 8-bit exponent (bias 128, hidden bit 0.1) and the top fraction bits
+ * The swap flag says that the words' byte order is not the host's (for VAX words: that the host
+ * is big-endian, as VAX words are read as little-endian 32-bit integers).  Outputs are
+ * C-contiguous and written in full.  The GIL is released during the loops.
+ *
+ * Points take two passes: point_words reduces each record's fourth word to the int16
+ * ``mask << 8 | residual byte`` (-1 for an invalid point), which residuals, camera masks and
+ * coordinates are then made from; data.py keeps the words of recent blocks for that.
+ */
+
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <float.h>
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+#define INLINE static inline __attribute__((always_inline))
+
+enum { KIND_INT16 = 0, KIND_UINT16 = 1, KIND_IEEE = 2, KIND_VAX = 3 };
+
+INLINE uint16_t load16(const char *p, int swap) {
+    uint16_t v;
+    memcpy(&v, p, 2);
+    return swap ? (uint16_t)((v >> 8) | (v << 8)) : v;
+}
+
+INLINE uint32_t load32(const char *p, int swap) {
+    uint32_t v;
+    memcpy(&v, p, 4);
+    return swap ? __builtin_bswap32(v) : v;
+}
+
+INLINE float bits_to_float(uint32_t bits) {
+    float f;
+    memcpy(&f, &bits, 4);
+    return f;
+}
+
+/* A VAX F word (stored bytes b0 b1 b2 b3 read little-endian) as the nearest float32: exactly
+ * for exponents >= 3 (the IEEE exponent is two less), rounded through double below that, where
+ * the value is a float32 subnormal.  Exponent 0 is zero, or with the sign set a reserved
+ * operand, returned as NaN. */
+INLINE float vax_to_float32(uint32_t raw) {
+    uint32_t high = raw & 0xFFFF, low = raw >> 16;
+    uint32_t sign = high >> 15, exponent = (high >> 7) & 0xFF;
+    uint32_t fraction = ((high & 0x7F) << 16) | low;
+    if (exponent == 0)
+        return sign ? NAN : 0.0f;
+    if (exponent >= 3)
+        return bits_to_float((sign << 31) | ((exponent - 2) << 23) | fraction);
+    double value = ldexp((double)(fraction | 0x800000u), (int)exponent - 129 - 23);
+    return (float)(sign ? -value : value);
+}
+
+INLINE float load_float(const char *p, int kind, int swap) {
+    switch (kind) {
+    case KIND_INT16: return (float)(int16_t)load16(p, swap);
+    case KIND_UINT16: return (float)load16(p, swap);
+    case KIND_IEEE: return bits_to_float(load32(p, swap));
+    default: return vax_to_float32(load32(p, swap));
+    }
+}
+
+/* The packed word of a point as data.py's _point_words defines it: mask << 8 | residual byte
+ * (bit 15 clear) for a valid point, -1 for an invalid one.  Float storage holds the int16 word
+ * as a float: negative (> -1 counts as 0) is invalid, and so is 32768..65535, the word written
+ * unsigned; beyond 16 bits only the sign counts, and the word is truncated as numpy's int32
+ * cast truncates (2**31 and above give the cast's 0x80000000, whose packed bits are 0).  A
+ * point whose X, Y, Z (scaled, for integer storage) are not all finite is invalid too.
+ * Written without branches, so that the compiler vectorises the loops that call it. */
+INLINE int16_t packed_word(float x, float y, float z, float w, int16_t iw, int is_int) {
+    int finite = (fabsf(x) <= FLT_MAX) & (fabsf(y) <= FLT_MAX) & (fabsf(z) <= FLT_MAX);
+    if (is_int)
+        return finite & (iw >= 0) ? iw : -1;
+    int valid = finite & (w > -1.0f) & ((w < 32768.0f) | (w >= 65536.0f));
+    float clipped = w < 0.0f ? 0.0f : w;
+    clipped = clipped < 2147483648.0f ? clipped : 0.0f;
+    return valid ? (int16_t)((int32_t)clipped & 0x7FFF) : -1;
+}
+
+typedef struct {
+    Py_buffer view;
+    int held;
+} Buffer;
+
+static void release(Buffer *b) {
+    if (b->held)
+        PyBuffer_Release(&b->view);
+    b->held = 0;
+}
+
+/* A C-contiguous buffer of exactly `count` items of `itemsize` bytes (writable for an output),
+ * or None, which leaves `b` unheld. */
+static int get_contiguous(PyObject *obj, Buffer *b, Py_ssize_t count, Py_ssize_t itemsize, const char *name,
+                          int writable) {
+    b->held = 0;
+    if (obj == Py_None)
+        return 0;
+    if (PyObject_GetBuffer(obj, &b->view, (writable ? PyBUF_WRITABLE : 0) | PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
+        return -1;
+    b->held = 1;
+    if (b->view.itemsize != itemsize || b->view.len != count * itemsize) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd items of %zd bytes, got %zd bytes of %zd-byte items", name,
+                     count, itemsize, b->view.len, b->view.itemsize);
+        release(b);
+        return -1;
+    }
+    return 0;
+}
+
+/* A stored-words argument: a strided 3-D buffer of 2- or 4-byte items. */
+static int get_words(PyObject *obj, Buffer *b, Py_ssize_t itemsize, const char *name) {
+    b->held = 0;
+    if (PyObject_GetBuffer(obj, &b->view, PyBUF_RECORDS_RO) < 0)
+        return -1;
+    b->held = 1;
+    if (b->view.ndim != 3 || b->view.itemsize != itemsize) {
+        PyErr_Format(PyExc_ValueError, "%s: expected a 3-D buffer of %zd-byte words", name, itemsize);
+        release(b);
+        return -1;
+    }
+    return 0;
+}
+
+static Py_ssize_t word_size(int kind) { return kind == KIND_INT16 || kind == KIND_UINT16 ? 2 : 4; }
+
+static int check_kind(int kind, int allow_unsigned) {
+    if (kind < 0 || kind > KIND_VAX || (kind == KIND_UINT16 && !allow_unsigned)) {
+        PyErr_Format(PyExc_ValueError, "unknown word kind %d", kind);
+        return -1;
+    }
+    return 0;
+}
+
+/* One point record of any word kind: X, Y, Z (scaled, for integer storage) into xyz, NaN if the
+ * point is invalid; returns its packed word. */
+INLINE int16_t decode_record(const char *record, Py_ssize_t s2, int kind, int swap, float magnitude, float *xyz) {
+    int is_int = kind == KIND_INT16;
+    float x = load_float(record, kind, swap), y = load_float(record + s2, kind, swap),
+          z = load_float(record + 2 * s2, kind, swap), w = 0.0f;
+    int16_t iw = 0;
+    if (is_int) {
+        x *= magnitude;
+        y *= magnitude;
+        z *= magnitude;
+        iw = (int16_t)load16(record + 3 * s2, swap);
+    } else {
+        w = load_float(record + 3 * s2, kind, swap);
+    }
+    int16_t word = packed_word(x, y, z, w, iw, is_int);
+    xyz[0] = word < 0 ? NAN : x;
+    xyz[1] = word < 0 ? NAN : y;
+    xyz[2] = word < 0 ? NAN : z;
+    return word;
+}
+
+/* Words (and X, Y, Z unless xyz is NULL) of records of any kind, byte order and strides. */
+INLINE void points_any(const char *base, const Py_ssize_t *strides, Py_ssize_t frames, Py_ssize_t points, int kind,
+                       int swap, float magnitude, int16_t *words, float *xyz) {
+    float ignored[3];
+    for (Py_ssize_t f = 0; f < frames; f++) {
+        const char *record = base + f * strides[0];
+        for (Py_ssize_t p = 0; p < points; p++, record += strides[1]) {
+            *words++ = decode_record(record, strides[2], kind, swap, magnitude, xyz ? xyz : ignored);
+            if (xyz)
+                xyz += 3;
+        }
+    }
+}
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+
+/* The packed words of four points from their X, Y, Z (scaled) and W lanes, as packed_word:
+ * int32 lanes, -1 where invalid.  `is_int`: W holds int16 words as int32 lanes (wi). */
+INLINE __m128i words4(__m128 x, __m128 y, __m128 z, __m128 w, __m128i wi, int is_int, __m128 *valid_out) {
+    const __m128 magnitude_mask = _mm_castsi128_ps(_mm_set1_epi32(0x7FFFFFFF)), largest = _mm_set1_ps(FLT_MAX);
+    __m128 valid = _mm_and_ps(_mm_cmple_ps(_mm_and_ps(x, magnitude_mask), largest),
+                              _mm_cmple_ps(_mm_and_ps(y, magnitude_mask), largest));
+    valid = _mm_and_ps(valid, _mm_cmple_ps(_mm_and_ps(z, magnitude_mask), largest));
+    __m128i word;
+    if (is_int) {
+        valid = _mm_and_ps(valid, _mm_castsi128_ps(_mm_cmpgt_epi32(wi, _mm_set1_epi32(-1))));
+        word = wi;
+    } else {
+        valid = _mm_and_ps(valid, _mm_cmpgt_ps(w, _mm_set1_ps(-1.0f)));
+        valid = _mm_and_ps(valid, _mm_or_ps(_mm_cmplt_ps(w, _mm_set1_ps(32768.0f)), _mm_cmpge_ps(w, _mm_set1_ps(65536.0f))));
+        __m128 clipped = _mm_max_ps(w, _mm_setzero_ps());
+        clipped = _mm_and_ps(clipped, _mm_cmplt_ps(clipped, _mm_set1_ps(2147483648.0f)));
+        word = _mm_and_si128(_mm_cvttps_epi32(clipped), _mm_set1_epi32(0x7FFF));
+    }
+    __m128i keep = _mm_castps_si128(valid);
+    *valid_out = valid;
+    return _mm_or_si128(_mm_and_si128(keep, word), _mm_andnot_si128(keep, _mm_set1_epi32(-1)));
+}
+
+/* Four points' words as int16, and their X, Y, Z (NaN where invalid) as four rows of three. */
+INLINE void store4(__m128 x, __m128 y, __m128 z, __m128i word, __m128 valid, int16_t *words, float *xyz) {
+    _mm_storel_epi64((__m128i *)words, _mm_packs_epi32(word, word)); /* -1..0x7FFF: packed exactly */
+    if (!xyz)
+        return;
+    const __m128 nan = _mm_set1_ps(NAN);
+    x = _mm_or_ps(_mm_and_ps(valid, x), _mm_andnot_ps(valid, nan));
+    y = _mm_or_ps(_mm_and_ps(valid, y), _mm_andnot_ps(valid, nan));
+    z = _mm_or_ps(_mm_and_ps(valid, z), _mm_andnot_ps(valid, nan));
+    __m128 spare = nan;
+    _MM_TRANSPOSE4_PS(x, y, z, spare); /* x..spare now hold the rows (x, y, z, -) of points 0..3 */
+    _mm_storeu_ps(xyz, x);             /* each row's fourth lane is overwritten by the next row */
+    _mm_storeu_ps(xyz + 3, y);
+    _mm_storeu_ps(xyz + 6, z);
+    float last[4];
+    _mm_storeu_ps(last, spare);
+    memcpy(xyz + 9, last, 12); /* not past the fourth point */
+}
+
+/* Native-order IEEE records packed within each frame, four points at a time. */
+INLINE void points_ieee(const char *base, Py_ssize_t s0, Py_ssize_t frames, Py_ssize_t points, int16_t *words,
+                        float *xyz) {
+    float ignored[3];
+    for (Py_ssize_t f = 0; f < frames; f++) {
+        const float *r = (const float *)(base + f * s0);
+        Py_ssize_t p = 0;
+        for (; p + 4 <= points; p += 4, r += 16, words += 4) {
+            __m128 x = _mm_loadu_ps(r), y = _mm_loadu_ps(r + 4), z = _mm_loadu_ps(r + 8), w = _mm_loadu_ps(r + 12);
+            _MM_TRANSPOSE4_PS(x, y, z, w); /* records (x, y, z, w) of 4 points to lanes */
+            __m128 valid;
+            __m128i word = words4(x, y, z, w, _mm_setzero_si128(), 0, &valid);
+            store4(x, y, z, word, valid, words, xyz);
+            if (xyz)
+                xyz += 12;
+        }
+        for (; p < points; p++, r += 4) {
+            *words++ = decode_record((const char *)r, 4, KIND_IEEE, 0, 1.0f, xyz ? xyz : ignored);
+            if (xyz)
+                xyz += 3;
+        }
+    }
+}
+
+/* Native-order int16 records packed within each frame, four points at a time. */
+INLINE void points_int16(const char *base, Py_ssize_t s0, Py_ssize_t frames, Py_ssize_t points, float magnitude,
+                         int16_t *words, float *xyz) {
+    float ignored[3];
+    const __m128 scale = _mm_set1_ps(magnitude);
+    for (Py_ssize_t f = 0; f < frames; f++) {
+        const int16_t *r = (const int16_t *)(base + f * s0);
+        Py_ssize_t p = 0;
+        for (; p + 4 <= points; p += 4, r += 16, words += 4) {
+            __m128i a = _mm_loadu_si128((const __m128i *)r), b = _mm_loadu_si128((const __m128i *)(r + 8));
+            __m128i t0 = _mm_unpacklo_epi16(a, b), t1 = _mm_unpackhi_epi16(a, b);
+            __m128i xy = _mm_unpacklo_epi16(t0, t1), zw = _mm_unpackhi_epi16(t0, t1); /* x0..x3 y0..y3, z.., w.. */
+            /* sign-extended to int32 lanes: each int16 moved to a lane's high half, shifted down */
+            __m128i xi = _mm_srai_epi32(_mm_unpacklo_epi16(xy, xy), 16), yi = _mm_srai_epi32(_mm_unpackhi_epi16(xy, xy), 16);
+            __m128i zi = _mm_srai_epi32(_mm_unpacklo_epi16(zw, zw), 16), wi = _mm_srai_epi32(_mm_unpackhi_epi16(zw, zw), 16);
+            __m128 x = _mm_mul_ps(_mm_cvtepi32_ps(xi), scale), y = _mm_mul_ps(_mm_cvtepi32_ps(yi), scale),
+                   z = _mm_mul_ps(_mm_cvtepi32_ps(zi), scale);
+            __m128 valid;
+            __m128i word = words4(x, y, z, _mm_setzero_ps(), wi, 1, &valid);
+            store4(x, y, z, word, valid, words, xyz);
+            if (xyz)
+                xyz += 12;
+        }
+        for (; p < points; p++, r += 4) {
+            *words++ = decode_record((const char *)r, 2, KIND_INT16, 0, magnitude, xyz ? xyz : ignored);
+            if (xyz)
+                xyz += 3;
+        }
+    }
+}
+#endif
+
+/* The point loops, each specialised with and without X, Y, Z. */
+static void decode_point_records(const char *base, const Py_ssize_t *strides, Py_ssize_t frames, Py_ssize_t points,
+                                 int kind, int swap, float magnitude, int16_t *words, float *xyz) {
+    Py_ssize_t word = word_size(kind);
+    int packed = !swap && strides[2] == word && strides[1] == 4 * word;
+#if defined(__SSE2__)
+    if (packed && kind == KIND_IEEE) {
+        if (xyz)
+            points_ieee(base, strides[0], frames, points, words, xyz);
+        else
+            points_ieee(base, strides[0], frames, points, words, NULL);
+        return;
+    }
+    if (packed && kind == KIND_INT16) {
+        if (xyz)
+            points_int16(base, strides[0], frames, points, magnitude, words, xyz);
+        else
+            points_int16(base, strides[0], frames, points, magnitude, words, NULL);
+        return;
+    }
+#endif
+    (void)packed;
+    if (xyz)
+        points_any(base, strides, frames, points, kind, swap, magnitude, words, xyz);
+    else
+        points_any(base, strides, frames, points, kind, swap, magnitude, words, NULL);
+}
+
+/* Parses (records, kind, swap, magnitude, words[, xyz]) of point_words and point_coordinates. */
+static int get_point_io(PyObject *args, int with_xyz, Buffer *records, Buffer *words, Buffer *xyz, int *kind,
+                        int *swap, float *magnitude) {
+    PyObject *records_obj, *words_obj, *xyz_obj = Py_None;
+    records->held = words->held = xyz->held = 0;
+    if (with_xyz ? !PyArg_ParseTuple(args, "OipfOO", &records_obj, kind, swap, magnitude, &words_obj, &xyz_obj)
+                 : !PyArg_ParseTuple(args, "OipfO", &records_obj, kind, swap, magnitude, &words_obj))
+        return -1;
+    if (check_kind(*kind, 0) < 0 || get_words(records_obj, records, word_size(*kind), "records") < 0)
+        return -1;
+    Py_ssize_t n = records->view.shape[0] * records->view.shape[1];
+    if (records->view.shape[2] != 4) {
+        PyErr_SetString(PyExc_ValueError, "records: the last dimension must hold the 4 words of a point");
+    } else if (get_contiguous(words_obj, words, n, 2, "words", 1) == 0 && !words->held) {
+        PyErr_SetString(PyExc_ValueError, "words is required");
+    } else if (words->held && get_contiguous(xyz_obj, xyz, 3 * n, 4, "xyz", 1) == 0 && (xyz->held || !with_xyz)) {
+        return 0;
+    } else if (!PyErr_Occurred()) {
+        PyErr_SetString(PyExc_ValueError, "xyz is required");
+    }
+    release(records);
+    release(words);
+    release(xyz);
+    return -1;
+}
+
+static PyObject *decode_points_call(PyObject *args, int with_xyz) {
+    Buffer records, words, xyz;
+    int kind, swap;
+    float magnitude;
+    if (get_point_io(args, with_xyz, &records, &words, &xyz, &kind, &swap, &magnitude) < 0)
+        return NULL;
+    Py_BEGIN_ALLOW_THREADS
+    decode_point_records((const char *)records.view.buf, records.view.strides, records.view.shape[0],
+                         records.view.shape[1], kind, swap, magnitude, (int16_t *)words.view.buf,
+                         xyz.held ? (float *)xyz.view.buf : NULL);
+    Py_END_ALLOW_THREADS
+    release(&records);
+    release(&words);
+    release(&xyz);
+    Py_RETURN_NONE;
+}
+
+PyDoc_STRVAR(point_words_doc,
+             "point_words(records, kind, swap, magnitude, words)\n\n"
+             "The packed words of point records (frame, point, 4 words) into words, int16 (frame, point):\n"
+             "mask << 8 | residual byte for a valid point, -1 for an invalid one.  Integer X, Y, Z are\n"
+             "scaled by magnitude before they are tested for being finite.");
+
+static PyObject *point_words(PyObject *self, PyObject *args) { return decode_points_call(args, 0); }
+
+PyDoc_STRVAR(point_coordinates_doc,
+             "point_coordinates(records, kind, swap, magnitude, words, xyz)\n\n"
+             "point_words into words, and in the same pass X, Y, Z into xyz, float32 (frame, point, 3):\n"
+             "integer words times magnitude, float words as they are, NaN where the point is invalid.");
+
+static PyObject *point_coordinates(PyObject *self, PyObject *args) { return decode_points_call(args, 1); }
+
+PyDoc_STRVAR(word_residuals_doc,
+             "word_residuals(words, magnitude, out)\n\n"
+             "Residuals from point_words into out, float32: the low byte times magnitude, NaN where the\n"
+             "word is negative.");
+
+PyDoc_STRVAR(word_masks_doc,
+             "word_masks(words, out)\n\n"
+             "Camera masks from point_words into out, uint8: bits 8-14, 0 where the word is negative.");
+
+/* Parses (words, [magnitude,] out) for word_residuals and word_masks. */
+static int get_word_io(PyObject *args, int with_magnitude, Buffer *words, Buffer *out, float *magnitude,
+                       Py_ssize_t out_itemsize) {
+    PyObject *words_obj, *out_obj;
+    if (with_magnitude ? !PyArg_ParseTuple(args, "OfO", &words_obj, magnitude, &out_obj)
+                       : !PyArg_ParseTuple(args, "OO", &words_obj, &out_obj))
+        return -1;
+    if (PyObject_GetBuffer(words_obj, &words->view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
+        return -1;
+    words->held = 1;
+    if (words->view.itemsize != 2) {
+        PyErr_SetString(PyExc_ValueError, "words: expected int16 items");
+        release(words);
+        return -1;
+    }
+    if (get_contiguous(out_obj, out, words->view.len / 2, out_itemsize, "out", 1) < 0) {
+        release(words);
+        return -1;
+    }
+    return 0;
+}
+
+static PyObject *word_residuals(PyObject *self, PyObject *args) {
+    Buffer words, out;
+    float magnitude;
+    if (get_word_io(args, 1, &words, &out, &magnitude, 4) < 0)
+        return NULL;
+    const int16_t *w = (const int16_t *)words.view.buf;
+    float *residual = (float *)out.view.buf;
+    Py_ssize_t n = words.view.len / 2;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < n; i++)
+        residual[i] = w[i] < 0 ? NAN : (float)(w[i] & 0xFF) * magnitude;
+    Py_END_ALLOW_THREADS
+    release(&words);
+    release(&out);
+    Py_RETURN_NONE;
+}
+
+static PyObject *word_masks(PyObject *self, PyObject *args) {
+    Buffer words, out;
+    if (get_word_io(args, 0, &words, &out, NULL, 1) < 0)
+        return NULL;
+    const int16_t *w = (const int16_t *)words.view.buf;
+    uint8_t *mask = (uint8_t *)out.view.buf;
+    Py_ssize_t n = words.view.len / 2;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < n; i++)
+        mask[i] = w[i] < 0 ? 0 : (uint8_t)((w[i] >> 8) & 0x7F);
+    Py_END_ALLOW_THREADS
+    release(&words);
+    release(&out);
+    Py_RETURN_NONE;
+}
+
+/* One (frame, subsample) row of native-order samples packed along the channels, with the
+ * offset and factor steps chosen once per call: loops the compiler vectorises. */
+#define ANALOG_ROW(NAME, TYPE)                                                                                     \
+    INLINE void NAME(const char *row, Py_ssize_t channels, int subtract, int multiply, const float *off,           \
+                     const float *fac, float *dst) {                                                                \
+        const TYPE *src = (const TYPE *)row;                                                                        \
+        if (subtract && multiply)                                                                                   \
+            for (Py_ssize_t c = 0; c < channels; c++) dst[c] = ((float)src[c] - off[c]) * fac[c];                   \
+        else if (subtract)                                                                                          \
+            for (Py_ssize_t c = 0; c < channels; c++) dst[c] = (float)src[c] - off[c];                              \
+        else if (multiply)                                                                                          \
+            for (Py_ssize_t c = 0; c < channels; c++) dst[c] = (float)src[c] * fac[c];                              \
+        else                                                                                                        \
+            for (Py_ssize_t c = 0; c < channels; c++) dst[c] = (float)src[c];                                       \
+    }
+
+ANALOG_ROW(row_float, float)
+ANALOG_ROW(row_int16, int16_t)
+ANALOG_ROW(row_uint16, uint16_t)
+
+/* A row of any word kind, byte order and stride. */
+INLINE void row_any(const char *row, Py_ssize_t s2, Py_ssize_t channels, int kind, int swap, int subtract,
+                    int multiply, const float *off, const float *fac, float *dst) {
+    for (Py_ssize_t c = 0; c < channels; c++, row += s2) {
+        float v = load_float(row, kind, swap);
+        if (subtract) v -= off[c];
+        if (multiply) v *= fac[c];
+        dst[c] = v;
+    }
+}
+
+PyDoc_STRVAR(decode_analogs_doc,
+             "decode_analogs(samples, kind, swap, offset, factor, out)\n\n"
+             "Analog samples (frame, subsample, channel) to float32 in out: the stored value, minus\n"
+             "offset (float32 per channel) unless every offset is 0, times factor (float32 per\n"
+             "channel) unless every factor is 1, in float32 arithmetic.");
+
+static PyObject *decode_analogs(PyObject *self, PyObject *args) {
+    PyObject *samples_obj, *offset_obj, *factor_obj, *out_obj;
+    int kind, swap;
+    if (!PyArg_ParseTuple(args, "OipOOO", &samples_obj, &kind, &swap, &offset_obj, &factor_obj, &out_obj))
+        return NULL;
+    if (check_kind(kind, 1) < 0)
+        return NULL;
+    Buffer samples, offset, factor, out;
+    if (get_words(samples_obj, &samples, word_size(kind), "samples") < 0)
+        return NULL;
+    Py_ssize_t *shape = samples.view.shape, *strides = samples.view.strides;
+    Py_ssize_t frames = shape[0], subsamples = shape[1], channels = shape[2];
+    if (get_contiguous(offset_obj, &offset, channels, 4, "offset", 0) < 0 ||
+        get_contiguous(factor_obj, &factor, channels, 4, "factor", 0) < 0 ||
+        get_contiguous(out_obj, &out, frames * subsamples * channels, 4, "out", 1) < 0 || !out.held || !offset.held ||
+        !factor.held) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "offset, factor and out are required");
+        release(&samples);
+        release(&offset);
+        release(&factor);
+        release(&out);
+        return NULL;
+    }
+    const float *off = (const float *)offset.view.buf, *fac = (const float *)factor.view.buf;
+    float *dst = (float *)out.view.buf;
+    const char *base = (const char *)samples.view.buf;
+    Py_ssize_t s0 = strides[0], s1 = strides[1], s2 = strides[2];
+    int subtract = 0, multiply = 0;
+    for (Py_ssize_t c = 0; c < channels; c++) {
+        subtract |= off[c] != 0.0f;
+        multiply |= fac[c] != 1.0f;
+    }
+
+    int packed = !swap && s2 == word_size(kind) && kind != KIND_VAX;
+
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t f = 0; f < frames; f++) {
+        for (Py_ssize_t s = 0; s < subsamples; s++, dst += channels) {
+            const char *row = base + f * s0 + s * s1;
+            if (packed && kind == KIND_IEEE)
+                row_float(row, channels, subtract, multiply, off, fac, dst);
+            else if (packed && kind == KIND_INT16)
+                row_int16(row, channels, subtract, multiply, off, fac, dst);
+            else if (packed)
+                row_uint16(row, channels, subtract, multiply, off, fac, dst);
+            else
+                row_any(row, s2, channels, kind, swap, subtract, multiply, off, fac, dst);
+        }
+    }
+    Py_END_ALLOW_THREADS
+
+    release(&samples);
+    release(&offset);
+    release(&factor);
+    release(&out);
+    Py_RETURN_NONE;
+}
+
+/* -- encoding: the inverses, for data.py's encode_points and encode_analogs ----------------- */
+
+INLINE void store16(char *p, uint16_t v, int swap) {
+    if (swap)
+        v = (uint16_t)((v >> 8) | (v << 8));
+    memcpy(p, &v, 2);
+}
+
+INLINE void store_float(char *p, float f, int swap) {
+    uint32_t v;
+    memcpy(&v, &f, 4);
+    if (swap)
+        v = __builtin_bswap32(v);
+    memcpy(p, &v, 4);
+}
+
+/* A writable strided 3-D buffer of 2- or 4-byte items (the frames' fields). */
+static int get_target(PyObject *obj, Buffer *b, Py_ssize_t itemsize, const char *name) {
+    b->held = 0;
+    if (PyObject_GetBuffer(obj, &b->view, PyBUF_RECORDS) < 0)
+        return -1;
+    b->held = 1;
+    if (b->view.ndim != 3 || b->view.itemsize != itemsize) {
+        PyErr_Format(PyExc_ValueError, "%s: expected a 3-D buffer of %zd-byte words", name, itemsize);
+        release(b);
+        return -1;
+    }
+    return 0;
+}
+
+/* encode_points' loop for one word kind and byte order; returns whether every integer
+ * coordinate fitted. */
+INLINE int encode_point_records(const float *v, const float *res, const uint8_t *mask, int kind, int swap,
+                                float magnitude, char *base, const Py_ssize_t *strides, Py_ssize_t frames,
+                                Py_ssize_t points) {
+    int fits = 1;
+    Py_ssize_t at = 0;
+    for (Py_ssize_t f = 0; f < frames; f++) {
+        char *record = base + f * strides[0];
+        for (Py_ssize_t p = 0; p < points; p++, at++, record += strides[1]) {
+            float x = v[3 * at], y = v[3 * at + 1], z = v[3 * at + 2];
+            int valid = isfinite(x) && isfinite(y) && isfinite(z);
+            float r = res[at];
+            if (magnitude != 0.0f)
+                r = r / magnitude;
+            r = rintf(r);
+            r = isfinite(r) ? (r < 0.0f ? 0.0f : r > 255.0f ? 255.0f : r) : 0.0f;
+            int32_t word = valid ? (int32_t)(mask[at] & 0x7F) << 8 | (int32_t)r : -1;
+            if (kind == KIND_IEEE) {
+                store_float(record, valid ? x : 0.0f, swap);
+                store_float(record + strides[2], valid ? y : 0.0f, swap);
+                store_float(record + 2 * strides[2], valid ? z : 0.0f, swap);
+                store_float(record + 3 * strides[2], (float)word, swap);
+            } else {
+                float q[3] = {0.0f, 0.0f, 0.0f};
+                if (valid) {
+                    q[0] = rintf(x / magnitude);
+                    q[1] = rintf(y / magnitude);
+                    q[2] = rintf(z / magnitude);
+                    for (int k = 0; k < 3; k++)
+                        fits &= q[k] >= -32768.0f && q[k] <= 32767.0f;
+                }
+                for (int k = 0; k < 3; k++)
+                    store16(record + k * strides[2], (uint16_t)(int16_t)(fits ? q[k] : 0.0f), swap);
+                store16(record + 3 * strides[2], (uint16_t)(int16_t)word, swap);
+            }
+        }
+    }
+    return fits;
+}
+
+PyDoc_STRVAR(encode_points_doc,
+             "encode_points(xyz, residuals, masks, kind, swap, magnitude, records) -> bool\n\n"
+             "Points into records (frame, point, 4 words; IEEE or int16 kinds): a point with X, Y, Z\n"
+             "all finite gets W = mask << 8 | residual byte (the residual over magnitude, rounded\n"
+             "half to even, 0..255), integer X, Y, Z rounded from value / magnitude; any other point\n"
+             "0, 0, 0 and W = -1.  xyz float32 (frame, point, 3), residuals float32 and masks uint8\n"
+             "(frame, point).  False (records then partly written) when an integer coordinate falls\n"
+             "outside -32768..32767.");
+
+static PyObject *encode_points(PyObject *self, PyObject *args) {
+    PyObject *xyz_obj, *residuals_obj, *masks_obj, *records_obj;
+    int kind, swap;
+    float magnitude;
+    if (!PyArg_ParseTuple(args, "OOOipfO", &xyz_obj, &residuals_obj, &masks_obj, &kind, &swap, &magnitude,
+                          &records_obj))
+        return NULL;
+    if (kind != KIND_IEEE && kind != KIND_INT16) {
+        PyErr_Format(PyExc_ValueError, "encode_points writes IEEE or int16 words, not kind %d", kind);
+        return NULL;
+    }
+    Buffer records, xyz = {.held = 0}, residuals = {.held = 0}, masks = {.held = 0};
+    if (get_target(records_obj, &records, word_size(kind), "records") < 0)
+        return NULL;
+    Py_ssize_t frames = records.view.shape[0], points = records.view.shape[1], n = frames * points;
+    int ok = records.view.shape[2] == 4;
+    if (!ok)
+        PyErr_SetString(PyExc_ValueError, "records: the last dimension must hold the 4 words of a point");
+    ok = ok && get_contiguous(xyz_obj, &xyz, 3 * n, 4, "xyz", 0) == 0 && xyz.held;
+    ok = ok && get_contiguous(residuals_obj, &residuals, n, 4, "residuals", 0) == 0 && residuals.held;
+    ok = ok && get_contiguous(masks_obj, &masks, n, 1, "masks", 0) == 0 && masks.held;
+    if (!ok) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "xyz, residuals and masks are required");
+        release(&records);
+        release(&xyz);
+        release(&residuals);
+        release(&masks);
+        return NULL;
+    }
+    const float *v = (const float *)xyz.view.buf, *res = (const float *)residuals.view.buf;
+    const uint8_t *mask = (const uint8_t *)masks.view.buf;
+    char *base = (char *)records.view.buf;
+    const Py_ssize_t *strides = records.view.strides;
+    int fits = 1;
+
+    Py_BEGIN_ALLOW_THREADS
+    switch (kind * 2 + swap) { /* constant kind and byte order: each case its own loop */
+    case KIND_IEEE * 2: fits = encode_point_records(v, res, mask, KIND_IEEE, 0, magnitude, base, strides, frames, points); break;
+    case KIND_IEEE * 2 + 1: fits = encode_point_records(v, res, mask, KIND_IEEE, 1, magnitude, base, strides, frames, points); break;
+    case KIND_INT16 * 2: fits = encode_point_records(v, res, mask, KIND_INT16, 0, magnitude, base, strides, frames, points); break;
+    default: fits = encode_point_records(v, res, mask, KIND_INT16, 1, magnitude, base, strides, frames, points); break;
+    }
+    Py_END_ALLOW_THREADS
+
+    release(&records);
+    release(&xyz);
+    release(&residuals);
+    release(&masks);
+    return PyBool_FromLong(fits);
+}
+
+/* encode_analogs' loop for one word kind, byte order and identity; returns whether every
+ * integer sample fitted. */
+INLINE int encode_samples(const float *v, int kind, int swap, int identity, const double *off, const float *fac,
+                          char *base, const Py_ssize_t *strides, Py_ssize_t frames, Py_ssize_t subsamples,
+                          Py_ssize_t channels) {
+    float low = kind == KIND_UINT16 ? 0.0f : -32768.0f, high = kind == KIND_UINT16 ? 65535.0f : 32767.0f;
+    int fits = 1;
+    for (Py_ssize_t f = 0; f < frames; f++) {
+        for (Py_ssize_t s = 0; s < subsamples; s++) {
+            char *sample = base + f * strides[0] + s * strides[1];
+            for (Py_ssize_t c = 0; c < channels; c++, v++, sample += strides[2]) {
+                if (kind == KIND_IEEE) {
+                    store_float(sample, identity ? *v : (float)((double)*v / (double)fac[c] + off[c]), swap);
+                    continue;
+                }
+                float q = *v;
+                if (!identity)
+                    q = q / fac[c] + (float)off[c];
+                q = rintf(isnan(q) ? 0.0f : q);
+                int in_range = q >= low && q <= high;
+                fits &= in_range;
+                q = in_range ? q : 0.0f;
+                store16(sample, kind == KIND_UINT16 ? (uint16_t)q : (uint16_t)(int16_t)q, swap);
+            }
+        }
+    }
+    return fits;
+}
+
+PyDoc_STRVAR(encode_analogs_doc,
+             "encode_analogs(values, kind, swap, identity, offset, factor, records) -> bool\n\n"
+             "Physical analog values (float32, frame x subsample x channel, C-contiguous) into the\n"
+             "frames' samples (IEEE, int16 or uint16 kinds).  Unless identity, float storage stores\n"
+             "value / factor + offset in double, rounded to float32; integer storage computes\n"
+             "value / factor + offset in float32, a NaN stores 0, rounds half to even.  offset is\n"
+             "float64 per channel, factor float32 per channel.  False (samples then partly written)\n"
+             "when an integer sample falls outside the kind's range.");
+
+static PyObject *encode_analogs(PyObject *self, PyObject *args) {
+    PyObject *values_obj, *offset_obj, *factor_obj, *samples_obj;
+    int kind, swap, identity;
+    if (!PyArg_ParseTuple(args, "OippOOO", &values_obj, &kind, &swap, &identity, &offset_obj, &factor_obj,
+                          &samples_obj))
+        return NULL;
+    if (kind == KIND_VAX || check_kind(kind, 1) < 0) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "encode_analogs writes IEEE or 16-bit integer words");
+        return NULL;
+    }
+    Buffer samples, values = {.held = 0}, offset = {.held = 0}, factor = {.held = 0};
+    if (get_target(samples_obj, &samples, word_size(kind), "samples") < 0)
+        return NULL;
+    Py_ssize_t frames = samples.view.shape[0], subsamples = samples.view.shape[1], channels = samples.view.shape[2];
+    int ok = get_contiguous(values_obj, &values, frames * subsamples * channels, 4, "values", 0) == 0 && values.held;
+    ok = ok && get_contiguous(offset_obj, &offset, channels, 8, "offset", 0) == 0 && offset.held;
+    ok = ok && get_contiguous(factor_obj, &factor, channels, 4, "factor", 0) == 0 && factor.held;
+    if (!ok) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "values, offset and factor are required");
+        release(&samples);
+        release(&values);
+        release(&offset);
+        release(&factor);
+        return NULL;
+    }
+    const float *v = (const float *)values.view.buf, *fac = (const float *)factor.view.buf;
+    const double *off = (const double *)offset.view.buf;
+    char *base = (char *)samples.view.buf;
+    const Py_ssize_t *strides = samples.view.strides;
+    int fits = 1;
+
+    Py_BEGIN_ALLOW_THREADS
+    switch (kind * 4 + swap * 2 + identity) { /* constant kind, byte order and identity: a loop each */
+#define ANALOG_CASE(KIND, SWAP, IDENTITY)                                                                         \
+    case KIND * 4 + SWAP * 2 + IDENTITY:                                                                         \
+        fits = encode_samples(v, KIND, SWAP, IDENTITY, off, fac, base, strides, frames, subsamples, channels);   \
+        break;
+        ANALOG_CASE(KIND_IEEE, 0, 0) ANALOG_CASE(KIND_IEEE, 0, 1) ANALOG_CASE(KIND_IEEE, 1, 0) ANALOG_CASE(KIND_IEEE, 1, 1)
+        ANALOG_CASE(KIND_INT16, 0, 0) ANALOG_CASE(KIND_INT16, 0, 1) ANALOG_CASE(KIND_INT16, 1, 0)
+        ANALOG_CASE(KIND_INT16, 1, 1) ANALOG_CASE(KIND_UINT16, 0, 0) ANALOG_CASE(KIND_UINT16, 0, 1)
+        ANALOG_CASE(KIND_UINT16, 1, 0) ANALOG_CASE(KIND_UINT16, 1, 1)
+#undef ANALOG_CASE
+    }
+    Py_END_ALLOW_THREADS
+
+    release(&samples);
+    release(&values);
+    release(&offset);
+    release(&factor);
+    return PyBool_FromLong(fits);
+}
+
+static PyMethodDef methods[] = {
+    {"point_words", point_words, METH_VARARGS, point_words_doc},
+    {"point_coordinates", point_coordinates, METH_VARARGS, point_coordinates_doc},
+    {"word_residuals", word_residuals, METH_VARARGS, word_residuals_doc},
+    {"word_masks", word_masks, METH_VARARGS, word_masks_doc},
+    {"decode_analogs", decode_analogs, METH_VARARGS, decode_analogs_doc},
+    {"encode_points", encode_points, METH_VARARGS, encode_points_doc},
+    {"encode_analogs", encode_analogs, METH_VARARGS, encode_analogs_doc},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_framecodec", "Compiled frame codec of c3dxr (see c3dxr/data.py).", -1, methods,
+};
+
+PyMODINIT_FUNC PyInit__framecodec(void) {
+    PyObject *m = PyModule_Create(&module);
+    if (m == NULL)
+        return NULL;
+    if (PyModule_AddIntConstant(m, "KIND_INT16", KIND_INT16) < 0 || PyModule_AddIntConstant(m, "KIND_UINT16", KIND_UINT16) < 0 ||
+        PyModule_AddIntConstant(m, "KIND_IEEE", KIND_IEEE) < 0 || PyModule_AddIntConstant(m, "KIND_VAX", KIND_VAX) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}
