@@ -189,7 +189,8 @@ def write_long(path: Path, layout: Layout) -> None:
         for start in range(0, layout.frames, PIECE_FRAMES):
             piece = dataclasses.replace(layout, frames=min(PIECE_FRAMES, layout.frames - start))
             records = records_from_dataset(trial(piece, first_frame=1 + start, seed=1), storage="float")
-            header, parameters, data = encode_file(records)
+            chunks = encode_file(records)
+            header, parameters = next(chunks), next(chunks)
             if template is None:
                 empty = PointData(
                     records.points.points[:0], records.points.residuals[:0], records.points.camera_masks[:0]
@@ -197,8 +198,11 @@ def write_long(path: Path, layout: Layout) -> None:
                 template = dataclasses.replace(records, points=empty, analogs=records.analogs[:0])
                 placeholder = len(header) + len(parameters)
                 f.write(bytes(placeholder))  # rewritten at the end
-            f.write(data[: piece.frames * frame_bytes])  # without the padding to a block
-            del records, data
+            remaining = piece.frames * frame_bytes  # the data pieces without the padding to a block
+            for chunk in chunks:
+                written = f.write(memoryview(chunk)[:remaining])
+                remaining -= written
+            del records, chunks
         f.write(bytes(-f.tell() % 512))
         last = layout.frames  # the first frame is 1
         long_frames = template.parameters.get("POINT", "LONG_FRAMES")
@@ -207,7 +211,7 @@ def write_long(path: Path, layout: Layout) -> None:
             raise RuntimeError("the first piece should have POINT:LONG_FRAMES and TRIAL:ACTUAL_END_FIELD")
         long_frames.value = np.full(long_frames.value.shape, last, np.float32)
         end_field.value = np.array([last & 0xFFFF, last >> 16], np.uint16).view(np.int16).reshape(end_field.value.shape)
-        header, parameters, _ = encode_file(template)
+        header, parameters, *_ = encode_file(template)
         if len(header) + len(parameters) != placeholder:
             raise RuntimeError("the parameter section changed size when its frame count was set")
         f.seek(0)

@@ -51,14 +51,19 @@ def to_c3d(
     processor: str | None = None,
     storage: str | None = None,
     overwrite: bool = False,
+    fsync: bool = True,
 ) -> None:
     """Write a Dataset of the design.md §1 shape as a C3D file.
 
     ``processor`` ("intel", "dec" or "mips") and ``storage`` ("float" or "integer") default to
     the ones the data came from (``c3d_processor`` / ``c3d_storage``), else Intel float.  The
-    whole file is encoded before ``path`` is touched, then written to a temporary file and
-    renamed; an existing file is replaced only with ``overwrite=True``.  A Dataset that cannot
-    become C3D raises :class:`~c3dxr.C3DError`.
+    records are built and checked first; the data section is then encoded piece by piece into
+    a temporary file beside ``path``, which is flushed to the disk (``os.fsync``) and renamed
+    over ``path``, so a failure at any point leaves ``path`` as it was.  An existing file is
+    replaced only with ``overwrite=True``.  ``fsync=False`` skips the flush, which is most of
+    the time of a write to a fast disk: for batches of files that can be written again, as a
+    crash of the machine soon after may then leave ``path`` empty or incomplete.  A Dataset
+    that cannot become C3D raises :class:`~c3dxr.C3DError`.
     """
     chunks = encode_file(records_from_dataset(ds, processor=processor, storage=storage))
-    write_file(path, chunks, overwrite=overwrite)
+    write_file(path, chunks, overwrite=overwrite, fsync=fsync)

@@ -15,6 +15,7 @@ import contextlib
 import mmap
 import os
 import secrets
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,6 +27,7 @@ from .header import BLOCK, HEADER_KEY, Header, decode_header, encode_header
 from .parameter import CHAR, FLOAT, INT, MAX_BLOCKS, Parameter, ParameterSection, decode_parameters, encode_parameters
 from .processor import BY_CODE, Processor
 
+ENCODE_BYTES = 4 << 20  # data-section bytes encoded at a time while writing (one buffer, reused)
 LONG_FRAMES_MARK = 65535  # POINT:FRAMES value meaning "see LONG_FRAMES or TRIAL"
 
 
@@ -552,18 +554,23 @@ class FileRecords:
     rotations: np.ndarray | None = None  # stored ROTATION words (frame, subsample, segment, 17)
 
 
-def encode_file(records: FileRecords) -> list[bytes | memoryview]:
-    """The file's bytes as [header, parameter section, data section (zero-padded to a block)].
+def encode_file(records: FileRecords) -> Iterator[bytes | memoryview]:
+    """The file's bytes in order: header, parameter section, the data section in pieces, its
+    zero padding to a block, and a ROTATION section when there is one.
 
     The parameter section goes at block 2 and the data right after it; header word 9 and
     POINT:DATA_START (when the section has it) both point there.  A ROTATION section follows
-    the data, on a block of its own, with ROTATION:DATA_START pointing at it.
+    the data, on a block of its own, with ROTATION:DATA_START pointing at it.  The data pieces
+    (about ENCODE_BYTES each) are views of one buffer that the next piece overwrites: write
+    each before asking for the next.  A C3DError (data that the storage cannot hold) can come
+    from any piece.
     """
     proc, section = records.processor, records.parameters
     data_start = 2 + len(encode_parameters(section, proc)) // BLOCK
     _point("POINT", "DATA_START", section, data_start)  # without it, header word 9 alone locates the data
     dtype = records.layout.dtype
-    data_size = records.points.points.shape[0] * dtype.itemsize
+    frame_count = records.points.points.shape[0]
+    data_size = frame_count * dtype.itemsize
     if records.rotations is not None:
         rotation_start = data_start + -(-data_size // BLOCK)
         if rotation_start > 0xFFFF:
@@ -575,27 +582,36 @@ def encode_file(records: FileRecords) -> list[bytes | memoryview]:
     parameters = encode_parameters(section, proc)
     header = records.header
     header.parameter_block, header.data_start = 2, data_start
-    size = data_size
-    data = np.zeros(size + (-size % BLOCK), dtype=np.uint8)  # the last block zero-padded
-    if size:
-        frames = data[:size].view(dtype)
+    yield encode_header(header, proc)
+    yield parameters
+    step = max(1, ENCODE_BYTES // max(dtype.itemsize, 1))
+    frames = np.zeros(min(step, frame_count), dtype=dtype) if data_size else None
+    for start in range(0, frame_count if frames is not None else 0, step):
+        stop = min(start + step, frame_count)
+        piece = frames[: stop - start]
+        points = records.points
         try:
-            encode_points(records.points, records.layout, records.scale, out=frames["points"])
+            encode_points(
+                PointData(points.points[start:stop], points.residuals[start:stop], points.camera_masks[start:stop]),
+                records.layout,
+                records.scale,
+                out=piece["points"],
+            )
             encode_analogs(
-                records.analogs,
+                records.analogs[start:stop],
                 records.layout,
                 records.analog_scale,
                 records.analog_offset,
                 records.gen_scale,
-                out=frames["analogs"],
+                out=piece["analogs"],
             )
         except ValueError as exc:
             raise C3DError(f"data section: {exc}") from exc
-    chunks: list[bytes | memoryview] = [encode_header(header, proc), parameters, data.data]
+        yield piece.view(np.uint8).data
+    yield bytes(-data_size % BLOCK)  # the last block zero-padded
     if records.rotations is not None:
         rotations = records.rotations.tobytes()
-        chunks.append(rotations + bytes(-len(rotations) % BLOCK))
-    return chunks
+        yield rotations + bytes(-len(rotations) % BLOCK)
 
 
 def _point(group: str, name: str, section: ParameterSection, block: int) -> bool:
@@ -607,9 +623,13 @@ def _point(group: str, name: str, section: ParameterSection, block: int) -> bool
     return True
 
 
-def write_file(path: str | os.PathLike[str], chunks: list[bytes | memoryview], *, overwrite: bool = False) -> None:
+def write_file(
+    path: str | os.PathLike[str], chunks: Iterable[bytes | memoryview], *, overwrite: bool = False, fsync: bool = True
+) -> None:
     """Write bytes to ``path`` through a temporary file in the same folder and a rename, so a
-    failure leaves no partial file and an existing file is replaced whole or not at all."""
+    failure (of the writing, or of ``chunks`` as they are produced) leaves no partial file and
+    an existing file is replaced whole or not at all.  ``fsync`` flushes the temporary file to
+    the disk before the rename, so that a crash of the machine cannot leave a partial file."""
     path = Path(path)
     if path.exists() and not overwrite:
         raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
@@ -621,7 +641,8 @@ def write_file(path: str | os.PathLike[str], chunks: list[bytes | memoryview], *
             for chunk in chunks:
                 f.write(chunk)
             f.flush()
-            os.fsync(f.fileno())
+            if fsync:
+                os.fsync(f.fileno())
         os.replace(temporary, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

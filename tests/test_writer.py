@@ -273,6 +273,59 @@ def test_interrupted_write_leaves_no_partial_file(tmp_path, monkeypatch) -> None
     assert os.listdir(tmp_path) == ["out.c3d"]
 
 
+def test_fsync_false_skips_only_the_flush(tmp_path, monkeypatch) -> None:
+    ds = _open(corpus_path(_row("c3d.org/sample01/Eb015pi.c3d")))
+    durable, quick = tmp_path / "durable.c3d", tmp_path / "quick.c3d"
+    c3dxr.to_c3d(ds, durable)
+
+    def fail(*args, **kwargs):
+        raise AssertionError("fsync called")
+
+    monkeypatch.setattr(os, "fsync", fail)
+    c3dxr.to_c3d(ds, quick, fsync=False)
+    assert quick.read_bytes() == durable.read_bytes()
+
+
+def test_data_section_written_in_pieces_is_the_same_file(tmp_path, monkeypatch) -> None:
+    """The data section is encoded a piece at a time into one reused buffer: pieces of a few
+    frames give the same bytes as one piece for the whole section."""
+    from c3dxr import file
+
+    ds = _open(corpus_path(_row("c3d.org/sample01/Eb015pi.c3d")))
+    whole, pieces = tmp_path / "whole.c3d", tmp_path / "pieces.c3d"
+    monkeypatch.setattr(file, "ENCODE_BYTES", 1 << 40)
+    c3dxr.to_c3d(ds, whole, storage="integer")
+    monkeypatch.setattr(file, "ENCODE_BYTES", 3 * file.C3DFile.open(whole).data.layout.frame_bytes + 1)
+    c3dxr.to_c3d(ds, pieces, storage="integer")
+    assert pieces.read_bytes() == whole.read_bytes()
+
+
+def test_failure_in_a_later_piece_leaves_the_target_untouched(tmp_path, monkeypatch) -> None:
+    """A piece of the data section that cannot be encoded fails the write after the first
+    pieces went to the temporary file: the target stays as it was and the temporary file goes."""
+    from c3dxr import file
+
+    ds = _open(corpus_path(_row("c3d.org/sample01/Eb015pi.c3d")))
+    target = tmp_path / "out.c3d"
+    target.write_bytes(b"precious")
+    monkeypatch.setattr(file, "ENCODE_BYTES", 1)  # a piece per frame
+    calls = []
+    encode = file.encode_analogs
+
+    def fail_third(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise ValueError("analog samples exceed the range")
+        return encode(*args, **kwargs)
+
+    monkeypatch.setattr(file, "encode_analogs", fail_third)
+    with pytest.raises(c3dxr.C3DError, match="data section: analog samples exceed"):
+        c3dxr.to_c3d(ds, target, overwrite=True)
+    assert len(calls) == 3
+    assert target.read_bytes() == b"precious"
+    assert os.listdir(tmp_path) == ["out.c3d"]
+
+
 def test_layout_attribute_must_be_c3dxr_json(tmp_path) -> None:
     ds = _open(corpus_path(_row("c3d.org/sample01/Eb015pi.c3d"))).assign_attrs(c3d_parameters="{not json")
     with pytest.raises(c3dxr.C3DError, match="c3d_parameters"):
