@@ -162,7 +162,7 @@ class _Encoder:
     def _array(self, name: str, dims: tuple[str, ...], shape: tuple[int, ...], fill: float) -> np.ndarray:
         if name not in self.ds:
             return np.full(shape, fill)
-        var = self.ds[name]
+        var = self.ds.variables[name]  # the Variable: a DataArray would rebuild every coordinate
         if set(var.dims) != set(dims):
             raise C3DError(f"variable {name} has dims {var.dims}; c3dxr writes {dims}")
         return np.asarray(var.transpose(*dims).values)
@@ -174,10 +174,11 @@ class _Encoder:
         points = _floating(self._array("points", ("frame", "point", "axis"), (f, p, 3), np.nan))
         residuals = _floating(self._array("residuals", ("frame", "point"), (f, p), 0.0))
         masks = self._array("camera_masks", ("frame", "point"), (f, p), 0)
-        masks = np.nan_to_num(masks.astype(np.float64)).astype(np.int64)
+        if masks.dtype != np.uint8:  # as decoded, uint8 needs no conversion
+            masks = np.nan_to_num(masks.astype(np.float64)).astype(np.int64)
         if masks.size and (masks.min() < 0 or masks.max() > 0x7F):
             raise C3DError("camera_masks must lie in 0..127 (7 cameras fit the residual word)")
-        return PointData(points, residuals, masks.astype(np.uint8))
+        return PointData(points, residuals, masks.astype(np.uint8, copy=False))
 
     def analogs(self) -> np.ndarray:
         shape = (self.n_frames, self.n_sub, self.n_channels)
@@ -189,10 +190,11 @@ class _Encoder:
         """POINT:SCALE: the Dataset's when it suits the storage, else max|value| / 32000."""
         stored = self.ds.attrs.get("POINT:SCALE", self.header_fields.get("scale"))
         magnitude = abs(float(stored)) if stored is not None and np.isfinite(stored) else 0.0
-        largest = float(_largest(points.points))
-        fits = magnitude > 0 and round(largest / magnitude) <= 32767
-        if magnitude == 0 or (not self.is_float and not fits):
-            magnitude = largest / INT16_FIT if largest > 0 else 1.0
+        if magnitude == 0 or not self.is_float:  # float storage keeps any positive scale
+            largest = float(_largest(points.points))
+            fits = magnitude > 0 and round(largest / magnitude) <= 32767
+            if magnitude == 0 or not fits:
+                magnitude = largest / INT16_FIT if largest > 0 else 1.0
         return -magnitude if self.is_float else magnitude
 
     def analog_scaling(self, values: np.ndarray, gen_scale: float, unsigned: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -205,9 +207,7 @@ class _Encoder:
         low, high = (0, 65535) if unsigned else (-32768, 32767)
         factor = (scale * gen_scale).astype(np.float32).astype(np.float64)
         # the stored range per channel follows from the value range: (v / factor + offset) is monotonic
-        frames = values.reshape(-1, n)
-        least = np.fmin.reduce(frames, axis=0, initial=np.inf).astype(np.float64)
-        most = np.fmax.reduce(frames, axis=0, initial=-np.inf).astype(np.float64)
+        least, most = (_column_reduce(reduce, values.reshape(-1, n)).astype(np.float64) for reduce in (np.fmin, np.fmax))
         empty = ~np.isfinite(least) & ~np.isfinite(most)  # no sample, or only NaN
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             ends = np.rint(np.stack([least, most]) / factor + offset)
@@ -532,8 +532,29 @@ def _floating(values: np.ndarray) -> np.ndarray:
     return values if values.dtype.kind == "f" else values.astype(np.float64)
 
 
+def _column_reduce(reduce: np.ufunc, values: np.ndarray, rows: int = 64) -> np.ndarray:
+    """``reduce`` (np.fmin or np.fmax, which skip NaN) of each column of 2-D ``values``.
+
+    numpy reduces along the first axis one row at a time; taking ``rows`` rows as one wide row
+    first, then those partial results, gives the same values many times faster for the few
+    columns (channels) and many rows (samples) here."""
+    empty = np.inf if reduce is np.fmin else -np.inf
+    count, width = values.shape
+    head = count // rows * rows if width else 0
+    wide = values[:head].reshape(head // rows, width * rows)
+    partial = reduce.reduce(wide, axis=0, initial=empty).reshape(rows, width)
+    return reduce(reduce.reduce(partial, axis=0, initial=empty), reduce.reduce(values[head:], axis=0, initial=empty))
+
+
 def _largest(values: np.ndarray) -> np.floating:
-    """The largest magnitude of the finite values (0 when there is none), in one pass."""
+    """The largest magnitude of the finite values (0 when there is none).
+
+    Two reductions that skip NaN give it, unless an infinity is among the values: only then
+    are the infinities masked out, in a pass more."""
+    low = np.fmin.reduce(values, axis=None, initial=np.inf)
+    high = np.fmax.reduce(values, axis=None, initial=-np.inf)
+    if np.isfinite(low) and np.isfinite(high):
+        return np.maximum(np.abs(low), np.abs(high))
     magnitude = np.abs(values)
     return np.fmax.reduce(np.where(np.isinf(magnitude), np.nan, magnitude), axis=None, initial=0.0)
 
