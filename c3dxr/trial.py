@@ -58,7 +58,9 @@ def open_trials(
     and ``source`` (trial) say where each value came from.  Parameters that differ between the
     ``chunks`` gives dask arrays (``{}`` for the files' natural chunks), as it does for
     :func:`c3dxr.open_dataset`; ``parallel=True`` opens the files as dask tasks, on a
-    ``dask.distributed`` cluster when a client is active.  (``xarray.open_mfdataset`` cannot
+    ``dask.distributed`` cluster when a client is active.  Without ``chunks`` each task also
+    decodes its file, so that the decoding runs in parallel and the tasks return numpy
+    arrays; with ``chunks`` the arrays stay lazy and decode wherever they are computed.  (``xarray.open_mfdataset`` cannot
     fill a missing camera mask with 0, hence this function.)
     """
     files = _files(paths)
@@ -68,10 +70,14 @@ def open_trials(
     def one(path: str) -> xr.Dataset:
         return as_trial(open_dataset(path, errors=errors, chunks=chunks))
 
+    def loaded(path: str) -> xr.Dataset:
+        return one(path).load()
+
     if parallel:
         import dask
 
-        datasets = list(dask.compute(*[dask.delayed(one)(f) for f in files]))
+        task = one if chunks is not None else loaded
+        datasets = list(dask.compute(*[dask.delayed(task)(f) for f in files]))
     else:
         datasets = [one(f) for f in files]
     return xr.combine_nested(

@@ -77,6 +77,16 @@ def test_parallel_on_dask_equals_serial(trials) -> None:
     xr.testing.assert_identical(lazy.compute(), trials)
 
 
+def test_parallel_without_chunks_decodes_in_the_tasks(trials) -> None:
+    """parallel=True without chunks: the tasks decode their files and return numpy arrays."""
+    pytest.importorskip("dask")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", c3dxr.C3DWarning)
+        eager = open_trials([CORPUS / f for f in FILES], parallel=True)
+    assert all(isinstance(v.data, np.ndarray) for v in eager.variables.values())
+    xr.testing.assert_identical(eager, trials)
+
+
 def test_no_files(tmp_path) -> None:
     with pytest.raises(FileNotFoundError):
         open_trials(tmp_path)
