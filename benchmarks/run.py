@@ -311,9 +311,17 @@ def pyc3d_read(path: Path) -> int:
 
 
 def c3dxr_write(ds: Any, path: Path) -> None:
+    """to_c3d as it is called by default: the file is flushed to disk (fsync) before its rename."""
     import c3dxr
 
     c3dxr.to_c3d(ds, path, overwrite=True)
+
+
+def c3dxr_write_no_fsync(ds: Any, path: Path) -> None:
+    """to_c3d(fsync=False): what numpy.tofile does, leaving the flush to the system."""
+    import c3dxr
+
+    c3dxr.to_c3d(ds, path, overwrite=True, fsync=False)
 
 
 def raw_write(data: np.ndarray, path: Path) -> None:
@@ -383,6 +391,7 @@ def run_timings(paths: dict[str, Path], work: Path, repeats: int, log: Callable[
         measure(f"{kind}/raw tofile", raw_write, data, raw_out)
         measure(f"{kind}/raw tofile+fsync", raw_write_fsync, data, raw_out)
         measure(f"{kind}/c3dxr to_c3d", c3dxr_write, loaded, out)
+        measure(f"{kind}/c3dxr to_c3d fsync=False", c3dxr_write_no_fsync, loaded, out)
         del loaded, data
     for path in (out, raw_out):
         path.unlink(missing_ok=True)
@@ -556,7 +565,8 @@ def table(times: dict[str, Any], memory: dict[str, Any]) -> str:
         "py-c3d": "raw fromfile",
         "c3dxr open+load 1%": "c3dxr open+load",
         "raw tofile+fsync": "raw tofile",
-        "c3dxr to_c3d": "raw tofile",
+        "c3dxr to_c3d": "raw tofile+fsync",
+        "c3dxr to_c3d fsync=False": "raw tofile",
     }
     lines = [f"{'file':<8} {'measure':<24} {'median':>10} {'min':>10} {'max':>10}  ratio", "-" * 80]
     for key, r in times.items():
@@ -604,11 +614,18 @@ def targets(times: dict[str, Any], memory: dict[str, Any]) -> list[dict[str, Any
                 "limit": 3.0,
             }
         )
-    for kind in ("float", "integer"):
+    for kind in ("float", "integer"):  # like with like: tofile leaves the flush to the system
         rows.append(
             {
-                "target": f"write, {kind} file <= 3x raw tofile",
-                "value": ratio(median(f"{kind}/c3dxr to_c3d"), median(f"{kind}/raw tofile")),
+                "target": f"write, {kind} file, to_c3d(fsync=False) <= 3x raw tofile",
+                "value": ratio(median(f"{kind}/c3dxr to_c3d fsync=False"), median(f"{kind}/raw tofile")),
+                "limit": 3.0,
+            }
+        )
+        rows.append(
+            {
+                "target": f"write, {kind} file, to_c3d (fsync, default) <= 3x raw tofile+fsync",
+                "value": ratio(median(f"{kind}/c3dxr to_c3d"), median(f"{kind}/raw tofile+fsync")),
                 "limit": 3.0,
             }
         )
