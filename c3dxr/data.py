@@ -213,7 +213,7 @@ def residuals_from_words(words: np.ndarray, scale: float, out: np.ndarray | None
     magnitude = np.float32(abs(scale))
     if out is None:
         out = np.empty(words.shape, dtype=np.float32)
-    if (codec := _codec(words, words, out)) is not None:
+    if (codec := _codec(words, words, out)) is not None:  # the words must be contiguous too
         codec.word_residuals(words, float(magnitude), out)
         return out
     with np.errstate(over="ignore"):
@@ -226,7 +226,7 @@ def camera_masks_from_words(words: np.ndarray, out: np.ndarray | None = None) ->
     """Camera masks from :func:`point_words`: bits 8-14 (cameras 1-7), 0 where invalid."""
     if out is None:
         out = np.empty(words.shape, dtype=np.uint8)
-    if (codec := _codec(words, words, out)) is not None:
+    if (codec := _codec(words, words, out)) is not None:  # the words must be contiguous too
         codec.word_masks(words, out)
         return out
     np.copyto(out, (words >> 8) & 0x7F, casting="unsafe")

@@ -348,11 +348,7 @@ def test_corpus_datasets_encode_alike(row, monkeypatch):
     encode_both(monkeypatch, points, d.layout, d.scale, analogs, args)
     for processor in PROCESSORS.values():
         other = FrameLayout(
-            processor,
-            not d.layout.is_float,
-            *d.layout.dtype["points"].shape[:1],
-            d.layout.subsamples,
-            d.layout.channel_count,
+            processor, not d.layout.is_float, d.layout.point_count, d.layout.subsamples, d.layout.channel_count
         )
         largest = np.nanmax(np.abs(xyz[np.isfinite(xyz)]), initial=0.0)
         scale = -abs(d.scale) if other.is_float else max(float(largest) / 32000, 1e-6)
