@@ -412,9 +412,12 @@ def test_frames_round_trip(processor, storage: str, data: st.DataObject) -> None
     np.testing.assert_array_equal(np.isnan(got.points).any(axis=-1), invalid)
     if is_float:  # float storage keeps float32 coordinates bit for bit
         np.testing.assert_array_equal(got.points, points.points.astype(np.float32))
-    else:  # integer storage rounds to the nearest step of |POINT:SCALE| (float32 scale)
+    else:  # integer storage rounds to the nearest step of |POINT:SCALE| (float32 scale) ...
         step = np.float64(np.float32(scale))
-        assert np.all(np.abs(got.points[~invalid] - points.points[~invalid]) <= step / 2 * (1 + 1e-6) + 1e-9)
+        decoded = got.points[~invalid].astype(np.float64)
+        # ... and the decoded float32 value is rounded too: half an ulp, 2**-24 of its magnitude
+        bound = step / 2 * (1 + 1e-6) + np.abs(decoded) * 2.0**-24 + 1e-9
+        assert np.all(np.abs(decoded - points.points[~invalid]) <= bound)
     np.testing.assert_allclose(got.residuals, points.residuals, rtol=1e-6, equal_nan=True)
     np.testing.assert_array_equal(got.camera_masks, points.camera_masks)
 
