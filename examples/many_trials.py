@@ -1,6 +1,11 @@
 """Many trials: a folder of C3D files into one Dataset along ``trial``, written to netCDF and to
 zarr in parallel on a dask.distributed LocalCluster.
 
+The workers decode the files (``open_trials(..., parallel=True)``: each task returns its trial
+as numpy arrays), the stack is written to one netCDF file, and to zarr by the workers, a
+chunk per trial.  For sessions larger than memory, ``chunks={}`` keeps the arrays lazy instead
+(the workers then decode each chunk as it is written), at a much higher scheduling cost.
+
 The trials are made here (marker sets differ between them, as they do between sessions);
 point the script at your own folder with ``python examples/many_trials.py FOLDER``.
 """
@@ -50,10 +55,10 @@ def main() -> None:
         folder.mkdir()
         make_trials(folder)
     with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster, Client(cluster):
-        ds = c3dxr.open_trials(folder, chunks={}, parallel=True)  # opened by the workers
+        ds = c3dxr.open_trials(folder, parallel=True)  # decoded by the workers
         print(ds, "\n")
         ds.to_netcdf(work / "trials.nc", engine="h5netcdf")
-        # zarr wants uniform chunks: one trial per chunk (the outer join left uneven ones)
+        # written by the workers, one trial per chunk
         ds.chunk({"trial": 1, "frame": -1, "point": -1, "channel": -1}).to_zarr(
             work / "trials.zarr", mode="w", zarr_format=2
         )
