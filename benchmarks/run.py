@@ -415,30 +415,30 @@ def make_trials(folder: Path, count: int, layout: Layout) -> None:
         c3dxr.to_c3d(ds.drop_isel(point=i % layout.points), folder / f"trial{i:03d}.c3d", overwrite=True)
 
 
-def trials_to_netcdf(folder: Path, out: Path, workers: int, repeats: int) -> dict[str, Any]:
-    """Open every trial of ``folder`` with open_trials on a LocalCluster of ``workers`` single-
-    threaded processes and write the stack to one netCDF file (cluster start-up not timed)."""
-    from dask.distributed import Client, LocalCluster
-
+def trials_to_netcdf(folder: Path, out: Path, chunks: Any, parallel: bool) -> None:
+    """Open every trial of ``folder`` with open_trials and write the stack to one netCDF file."""
     import c3dxr
 
-    def run() -> None:
-        ds = c3dxr.open_trials(folder, chunks={}, parallel=True)
-        ds.to_netcdf(out, engine="h5netcdf")
-        out.unlink()
-
-    with LocalCluster(n_workers=workers, threads_per_worker=1, dashboard_address=None) as cluster, Client(cluster):
-        return timed(run, (), repeats)
+    ds = c3dxr.open_trials(folder, chunks=chunks, parallel=parallel)
+    ds.to_netcdf(out, engine="h5netcdf")
+    out.unlink()
 
 
 def run_trials(work: Path, count: int, layout: Layout, repeats: int, log: Callable[[str], None]) -> dict[str, Any]:
-    folder = work / "trials"
+    """100 trials to one netCDF file: without dask, then on LocalClusters of 1 and 2 single-
+    threaded worker processes (start-up not timed), with the files decoded in the tasks
+    (``parallel=True``) and, once each, as lazy dask arrays (``chunks={}``)."""
+    from dask.distributed import Client, LocalCluster
+
+    folder, out = work / "trials", work / "trials.nc"
     log(f"  {count} trials of {layout.points} markers x {layout.frames} frames ...")
     make_trials(folder, count, layout)
-    results = {}
+    results = {"trials/no dask": timed(trials_to_netcdf, (folder, out, None, False), repeats)}
     for workers in (1, 2):
         log(f"  trials -> netCDF, {workers} worker(s) ...")
-        results[f"trials/{workers} workers"] = trials_to_netcdf(folder, work / "trials.nc", workers, repeats)
+        with LocalCluster(n_workers=workers, threads_per_worker=1, dashboard_address=None) as cluster, Client(cluster):
+            results[f"trials/{workers} workers"] = timed(trials_to_netcdf, (folder, out, None, True), repeats)
+            results[f"trials/{workers} workers, lazy"] = timed(trials_to_netcdf, (folder, out, {}, True), 1)
     shutil.rmtree(folder, ignore_errors=True)
     return results
 
@@ -655,16 +655,18 @@ def targets(times: dict[str, Any], memory: dict[str, Any]) -> list[dict[str, Any
             )
     for row in rows:
         row["met"] = row["value"] <= row["limit"]
-    if "trials/1 workers" in times:
-        speedup = ratio(median("trials/1 workers"), median("trials/2 workers"))
-        rows.append(
-            {
-                "target": "trials to one netCDF file via dask: 2 workers' speed-up over 1",
-                "value": speedup,
-                "limit": None,
-                "met": None,
-            }
-        )
+    for how in ("", ", lazy"):
+        if f"trials/1 workers{how}" in times:
+            speedup = ratio(median(f"trials/1 workers{how}"), median(f"trials/2 workers{how}"))
+            what = "decoded in the tasks" if not how else "lazy dask arrays"
+            rows.append(
+                {
+                    "target": f"trials to one netCDF file via dask ({what}): 2 workers' speed-up over 1",
+                    "value": speedup,
+                    "limit": None,
+                    "met": None,
+                }
+            )
     return rows
 
 
