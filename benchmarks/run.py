@@ -255,6 +255,15 @@ def raw_read(path: Path) -> np.ndarray:
     return np.fromfile(path, dtype=np.uint8)
 
 
+def output_floor(specs: list[tuple[tuple[int, ...], np.dtype]]) -> list[np.ndarray]:
+    """Allocate and fill arrays of the shapes and dtypes a full load returns: no decoder can
+    return them faster, so this bounds from below what the raw read is compared with."""
+    arrays = [np.empty(shape, dtype) for shape, dtype in specs]
+    for a in arrays:
+        a.fill(1)
+    return arrays
+
+
 def c3dxr_open(path: Path) -> Any:
     import c3dxr
 
@@ -379,6 +388,9 @@ def run_timings(paths: dict[str, Path], work: Path, repeats: int, log: Callable[
     for kind in ("float", "integer"):
         path = paths[kind]
         measure(f"{kind}/raw fromfile", raw_read, path)
+        with c3dxr.open_dataset(path) as ds:
+            specs = [(ds[name].shape, ds[name].dtype) for name in VARIABLES]
+        measure(f"{kind}/output floor", output_floor, specs)
         measure(f"{kind}/c3dxr open+load", c3dxr_load, path)
         measure(f"{kind}/c3dxr open+load (dask)", c3dxr_load_dask, path)
         if available("ezc3d"):
@@ -559,6 +571,7 @@ def per(a: float, b: float) -> str:
 def table(times: dict[str, Any], memory: dict[str, Any]) -> str:
     """The results as one text table: medians (min-max) and ratios to the reference row."""
     reference = {
+        "output floor": "raw fromfile",
         "c3dxr open+load": "raw fromfile",
         "c3dxr open+load (dask)": "raw fromfile",
         "ezc3d": "raw fromfile",
@@ -655,13 +668,22 @@ def targets(times: dict[str, Any], memory: dict[str, Any]) -> list[dict[str, Any
             )
     for row in rows:
         row["met"] = row["value"] <= row["limit"]
+    for kind in ("float", "integer"):  # what bounds the load: writing the arrays it returns
+        rows.append(
+            {
+                "target": f"output floor (fill arrays as returned), {kind} file / raw read",
+                "value": ratio(median(f"{kind}/output floor"), median(f"{kind}/raw fromfile")),
+                "limit": None,
+                "met": None,
+            }
+        )
     for how in ("", ", lazy"):
         if f"trials/1 workers{how}" in times:
             speedup = ratio(median(f"trials/1 workers{how}"), median(f"trials/2 workers{how}"))
-            what = "decoded in the tasks" if not how else "lazy dask arrays"
+            what = "decoded in the tasks" if not how else "lazy arrays"
             rows.append(
                 {
-                    "target": f"trials to one netCDF file via dask ({what}): 2 workers' speed-up over 1",
+                    "target": f"100 trials to one netCDF via dask, {what}: 2 workers / 1",
                     "value": speedup,
                     "limit": None,
                     "met": None,
@@ -675,7 +697,8 @@ def target_lines(rows: list[dict[str, Any]]) -> str:
     for row in rows:
         if row["met"] is None:
             measured = "-" if row["value"] is None else f"{row['value']:.2f}x"
-            lines.append(f"{row['target']:<72} {measured:>9}  reported (no limit; scales with cores)")
+            note = "scales with cores" if "trials" in row["target"] else "a bound, not a target"
+            lines.append(f"{row['target']:<72} {measured:>9}  reported (no limit; {note})")
         else:
             limit = f"{row['limit'] * 100:g}%" if row["limit"] < 1 else f"{row['limit']:g}x"
             value = f"{row['value'] * 100:.1f}%" if row["limit"] < 1 else f"{row['value']:.2f}x"
