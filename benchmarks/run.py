@@ -319,27 +319,48 @@ def pyc3d_read(path: Path) -> int:
     return count
 
 
-def c3dxr_write(ds: Any, path: Path) -> None:
+class FreshPaths:
+    """A new file name in ``folder`` for every call, all removed by :meth:`remove`.
+
+    Every timed write goes to a new file: writing over an existing one would add the cost of
+    freeing it, and on ext4 a rename or truncation over a file also flushes the new data to the
+    disk (its ``auto_da_alloc`` heuristic), which a plain ``tofile`` of a new file does not."""
+
+    def __init__(self, folder: Path, stem: str) -> None:
+        self.folder, self.stem, self.made = folder, stem, []
+
+    def __call__(self) -> Path:
+        path = self.folder / f"{self.stem}{len(self.made)}"
+        self.made.append(path)
+        return path
+
+    def remove(self) -> None:
+        for path in self.made:
+            path.unlink(missing_ok=True)
+        self.made.clear()
+
+
+def c3dxr_write(ds: Any, paths: FreshPaths) -> None:
     """to_c3d as it is called by default: the file is flushed to disk (fsync) before its rename."""
     import c3dxr
 
-    c3dxr.to_c3d(ds, path, overwrite=True)
+    c3dxr.to_c3d(ds, paths())
 
 
-def c3dxr_write_no_fsync(ds: Any, path: Path) -> None:
+def c3dxr_write_no_fsync(ds: Any, paths: FreshPaths) -> None:
     """to_c3d(fsync=False): what numpy.tofile does, leaving the flush to the system."""
     import c3dxr
 
-    c3dxr.to_c3d(ds, path, overwrite=True, fsync=False)
+    c3dxr.to_c3d(ds, paths(), fsync=False)
 
 
-def raw_write(data: np.ndarray, path: Path) -> None:
-    data.tofile(path)
+def raw_write(data: np.ndarray, paths: FreshPaths) -> None:
+    data.tofile(paths())
 
 
-def raw_write_fsync(data: np.ndarray, path: Path) -> None:
+def raw_write_fsync(data: np.ndarray, paths: FreshPaths) -> None:
     """numpy.tofile and os.fsync: what to_c3d does to make its file durable before renaming."""
-    with open(path, "wb") as f:
+    with open(paths(), "wb") as f:
         data.tofile(f)
         f.flush()
         os.fsync(f.fileno())
@@ -365,6 +386,29 @@ def timed(fn: Callable[..., Any], args: tuple[Any, ...], repeats: int) -> dict[s
     return {"median": statistics.median(samples), "min": min(samples), "max": max(samples), "samples": samples}
 
 
+def timed_in_turn(
+    writers: dict[str, tuple[Callable[..., Any], Any]], paths: FreshPaths, repeats: int
+) -> dict[str, dict[str, Any]]:
+    """Like :func:`timed` for writers ``fn(value, paths)``, run in turn: each round calls every
+    writer once (the first round untimed), then removes the round's files.  So every writer
+    writes into the page-cache memory the previous round freed: in a virtual machine that hands
+    freed memory back to its host, whichever writer ran first on fresh memory would otherwise pay
+    for touching it (several times the time of the write itself)."""
+    samples: dict[str, list[float]] = {name: [] for name in writers}
+    for round_ in range(repeats + 1):
+        for name, (fn, value) in writers.items():
+            gc.collect()
+            start = time.perf_counter()
+            fn(value, paths)
+            if round_:
+                samples[name].append(time.perf_counter() - start)
+        paths.remove()
+    return {
+        name: {"median": statistics.median(s), "min": min(s), "max": max(s), "samples": s}
+        for name, s in samples.items()
+    }
+
+
 def available(module: str) -> bool:
     try:
         __import__(module)
@@ -383,8 +427,6 @@ def run_timings(paths: dict[str, Path], work: Path, repeats: int, log: Callable[
         log(f"  {key} ...")
         results[key] = timed(fn, args, n)
 
-    out = work / "written.c3d"
-    raw_out = work / "written.raw"
     for kind in ("float", "integer"):
         path = paths[kind]
         measure(f"{kind}/raw fromfile", raw_read, path)
@@ -400,13 +442,16 @@ def run_timings(paths: dict[str, Path], work: Path, repeats: int, log: Callable[
         with c3dxr.open_dataset(path) as ds:
             loaded = ds.load()
         data = raw_read(path)  # the file's bytes: raw writes write as many
-        measure(f"{kind}/raw tofile", raw_write, data, raw_out)
-        measure(f"{kind}/raw tofile+fsync", raw_write_fsync, data, raw_out)
-        measure(f"{kind}/c3dxr to_c3d", c3dxr_write, loaded, out)
-        measure(f"{kind}/c3dxr to_c3d fsync=False", c3dxr_write_no_fsync, loaded, out)
+        writers = {
+            "raw tofile": (raw_write, data),
+            "raw tofile+fsync": (raw_write_fsync, data),
+            "c3dxr to_c3d": (c3dxr_write, loaded),
+            "c3dxr to_c3d fsync=False": (c3dxr_write_no_fsync, loaded),
+        }
+        log(f"  {kind}: the four writes in turn ...")
+        for name, r in timed_in_turn(writers, FreshPaths(work, "written."), repeats).items():
+            results[f"{kind}/{name}"] = r
         del loaded, data
-    for path in (out, raw_out):
-        path.unlink(missing_ok=True)
 
     long, tiny = paths["long"], paths["tiny"]
     measure("tiny/c3dxr open", c3dxr_open, tiny, n=fast)

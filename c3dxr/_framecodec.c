@@ -545,6 +545,15 @@ INLINE void store_float(char *p, float f, int swap) {
     memcpy(p, &v, 4);
 }
 
+/* rintf (round half to even, in the default rounding mode) written so that loops calling it
+ * vectorise without SSE4.1: below 2**23 adding and subtracting 2**23 leaves the nearest
+ * integer, above it every float is one already; NaN and infinities pass through. */
+INLINE float round_even(float x) {
+    float a = fabsf(x);
+    float r = a < 8388608.0f ? (a + 8388608.0f) - 8388608.0f : a;
+    return copysignf(r, x);
+}
+
 /* A writable strided 3-D buffer of 2- or 4-byte items (the frames' fields). */
 static int get_target(PyObject *obj, Buffer *b, Py_ssize_t itemsize, const char *name) {
     b->held = 0;
@@ -561,40 +570,49 @@ static int get_target(PyObject *obj, Buffer *b, Py_ssize_t itemsize, const char 
 
 /* encode_points' loop for one word kind and byte order; returns whether every integer
  * coordinate fitted. */
+enum { ENCODE_CHUNK = 1024 }; /* points whose divisions are done a chunk at a time, vectorised */
+
+/* encode_points' loop for one word kind and byte order; returns whether every integer
+ * coordinate fitted.  The divisions by magnitude (and their rounding) run first over a chunk of
+ * points, as flat loops the compiler vectorises; the records are then written point by point. */
 INLINE int encode_point_records(const float *v, const float *res, const uint8_t *mask, int kind, int swap,
                                 float magnitude, char *base, const Py_ssize_t *strides, Py_ssize_t frames,
                                 Py_ssize_t points) {
-    int fits = 1;
-    Py_ssize_t at = 0;
-    for (Py_ssize_t f = 0; f < frames; f++) {
-        char *record = base + f * strides[0];
-        for (Py_ssize_t p = 0; p < points; p++, at++, record += strides[1]) {
-            float x = v[3 * at], y = v[3 * at + 1], z = v[3 * at + 2];
+    float q[3 * ENCODE_CHUNK], r[ENCODE_CHUNK];
+    int fits = 1, is_int = kind == KIND_INT16;
+    Py_ssize_t n = frames * points;
+    for (Py_ssize_t first = 0; first < n; first += ENCODE_CHUNK) {
+        Py_ssize_t m = n - first < ENCODE_CHUNK ? n - first : ENCODE_CHUNK;
+        const float *xyz = v + 3 * first, *residual = res + first;
+        for (Py_ssize_t i = 0; i < m; i++) {
+            float rr = magnitude != 0.0f ? residual[i] / magnitude : residual[i];
+            rr = round_even(rr);
+            r[i] = fabsf(rr) <= FLT_MAX ? (rr < 0.0f ? 0.0f : rr > 255.0f ? 255.0f : rr) : 0.0f;
+        }
+        if (is_int)
+            for (Py_ssize_t i = 0; i < 3 * m; i++)
+                q[i] = round_even(xyz[i] / magnitude);
+        Py_ssize_t frame = first / points, point = first % points;
+        for (Py_ssize_t i = 0; i < m; i++, point = point + 1 == points ? (frame++, 0) : point + 1) {
+            Py_ssize_t at = first + i;
+            char *record = base + frame * strides[0] + point * strides[1];
+            float x = xyz[3 * i], y = xyz[3 * i + 1], z = xyz[3 * i + 2];
             int valid = isfinite(x) && isfinite(y) && isfinite(z);
-            float r = res[at];
-            if (magnitude != 0.0f)
-                r = r / magnitude;
-            r = rintf(r);
-            r = isfinite(r) ? (r < 0.0f ? 0.0f : r > 255.0f ? 255.0f : r) : 0.0f;
-            int32_t word = valid ? (int32_t)(mask[at] & 0x7F) << 8 | (int32_t)r : -1;
-            if (kind == KIND_IEEE) {
+            int32_t word = valid ? (int32_t)(mask[at] & 0x7F) << 8 | (int32_t)r[i] : -1;
+            if (!is_int) {
                 store_float(record, valid ? x : 0.0f, swap);
                 store_float(record + strides[2], valid ? y : 0.0f, swap);
                 store_float(record + 2 * strides[2], valid ? z : 0.0f, swap);
                 store_float(record + 3 * strides[2], (float)word, swap);
-            } else {
-                float q[3] = {0.0f, 0.0f, 0.0f};
-                if (valid) {
-                    q[0] = rintf(x / magnitude);
-                    q[1] = rintf(y / magnitude);
-                    q[2] = rintf(z / magnitude);
-                    for (int k = 0; k < 3; k++)
-                        fits &= q[k] >= -32768.0f && q[k] <= 32767.0f;
-                }
-                for (int k = 0; k < 3; k++)
-                    store16(record + k * strides[2], (uint16_t)(int16_t)(fits ? q[k] : 0.0f), swap);
-                store16(record + 3 * strides[2], (uint16_t)(int16_t)word, swap);
+                continue;
             }
+            for (int k = 0; k < 3; k++) {
+                float stored = valid ? q[3 * i + k] : 0.0f;
+                int in_range = stored >= -32768.0f && stored <= 32767.0f;
+                fits &= in_range;
+                store16(record + k * strides[2], (uint16_t)(int16_t)(in_range ? stored : 0.0f), swap);
+            }
+            store16(record + 3 * strides[2], (uint16_t)(int16_t)word, swap);
         }
     }
     return fits;
@@ -663,23 +681,43 @@ static PyObject *encode_points(PyObject *self, PyObject *args) {
 
 /* encode_analogs' loop for one word kind, byte order and identity; returns whether every
  * integer sample fitted. */
-INLINE int encode_samples(const float *v, int kind, int swap, int identity, const double *off, const float *fac,
-                          char *base, const Py_ssize_t *strides, Py_ssize_t frames, Py_ssize_t subsamples,
-                          Py_ssize_t channels) {
+/* encode_analogs' loop for one word kind, byte order and identity; returns whether every
+ * integer sample fitted.  off32 is the offset as float32, what integer storage adds. */
+INLINE int encode_samples(const float *v, int kind, int swap, int identity, const double *off, const float *off32,
+                          const float *fac, char *base, const Py_ssize_t *strides, Py_ssize_t frames,
+                          Py_ssize_t subsamples, Py_ssize_t channels) {
     float low = kind == KIND_UINT16 ? 0.0f : -32768.0f, high = kind == KIND_UINT16 ? 65535.0f : 32767.0f;
-    int fits = 1;
+    int fits = 1, packed = !swap && strides[2] == word_size(kind);
     for (Py_ssize_t f = 0; f < frames; f++) {
-        for (Py_ssize_t s = 0; s < subsamples; s++) {
+        for (Py_ssize_t s = 0; s < subsamples; s++, v += channels) {
             char *sample = base + f * strides[0] + s * strides[1];
-            for (Py_ssize_t c = 0; c < channels; c++, v++, sample += strides[2]) {
-                if (kind == KIND_IEEE) {
-                    store_float(sample, identity ? *v : (float)((double)*v / (double)fac[c] + off[c]), swap);
-                    continue;
+            if (kind == KIND_IEEE) {
+                for (Py_ssize_t c = 0; c < channels; c++, sample += strides[2])
+                    store_float(sample, identity ? v[c] : (float)((double)v[c] / (double)fac[c] + off[c]), swap);
+                continue;
+            }
+            if (packed && channels <= ENCODE_CHUNK) { /* native 16-bit words side by side: loops that vectorise */
+                float q[ENCODE_CHUNK];
+                int row_fits = 1;
+                for (Py_ssize_t c = 0; c < channels; c++) {
+                    float x = identity ? v[c] : v[c] / fac[c] + off32[c];
+                    x = round_even(x != x ? 0.0f : x);
+                    int in_range = (x >= low) & (x <= high);
+                    row_fits &= in_range;
+                    q[c] = in_range ? x : 0.0f;
                 }
-                float q = *v;
-                if (!identity)
-                    q = q / fac[c] + (float)off[c];
-                q = rintf(isnan(q) ? 0.0f : q);
+                if (kind == KIND_UINT16)
+                    for (Py_ssize_t c = 0; c < channels; c++)
+                        ((uint16_t *)sample)[c] = (uint16_t)(int32_t)q[c];
+                else
+                    for (Py_ssize_t c = 0; c < channels; c++)
+                        ((int16_t *)sample)[c] = (int16_t)(int32_t)q[c];
+                fits &= row_fits;
+                continue;
+            }
+            for (Py_ssize_t c = 0; c < channels; c++, sample += strides[2]) {
+                float q = identity ? v[c] : v[c] / fac[c] + off32[c];
+                q = round_even(isnan(q) ? 0.0f : q);
                 int in_range = q >= low && q <= high;
                 fits &= in_range;
                 q = in_range ? q : 0.0f;
@@ -731,12 +769,22 @@ static PyObject *encode_analogs(PyObject *self, PyObject *args) {
     char *base = (char *)samples.view.buf;
     const Py_ssize_t *strides = samples.view.strides;
     int fits = 1;
+    float *off32 = PyMem_Malloc((channels ? channels : 1) * sizeof(float));
+    if (off32 == NULL) {
+        release(&samples);
+        release(&values);
+        release(&offset);
+        release(&factor);
+        return PyErr_NoMemory();
+    }
+    for (Py_ssize_t c = 0; c < channels; c++)
+        off32[c] = (float)off[c];
 
     Py_BEGIN_ALLOW_THREADS
     switch (kind * 4 + swap * 2 + identity) { /* constant kind, byte order and identity: a loop each */
 #define ANALOG_CASE(KIND, SWAP, IDENTITY)                                                                         \
     case KIND * 4 + SWAP * 2 + IDENTITY:                                                                         \
-        fits = encode_samples(v, KIND, SWAP, IDENTITY, off, fac, base, strides, frames, subsamples, channels);   \
+        fits = encode_samples(v, KIND, SWAP, IDENTITY, off, off32, fac, base, strides, frames, subsamples, channels); \
         break;
         ANALOG_CASE(KIND_IEEE, 0, 0) ANALOG_CASE(KIND_IEEE, 0, 1) ANALOG_CASE(KIND_IEEE, 1, 0) ANALOG_CASE(KIND_IEEE, 1, 1)
         ANALOG_CASE(KIND_INT16, 0, 0) ANALOG_CASE(KIND_INT16, 0, 1) ANALOG_CASE(KIND_INT16, 1, 0)
@@ -745,6 +793,7 @@ static PyObject *encode_analogs(PyObject *self, PyObject *args) {
 #undef ANALOG_CASE
     }
     Py_END_ALLOW_THREADS
+    PyMem_Free(off32);
 
     release(&samples);
     release(&values);
