@@ -1,8 +1,13 @@
-"""The 3D/analog data section: frame layout, decode_frames / encode_frames.
+"""The 3D/analog data section: frame layout, and its words decoded and encoded.
 
 A frame is ``point_count`` records of four words (X, Y, Z, W) followed by ``subsamples`` x
 ``channel_count`` analog words (format guide §6).  One structured dtype describes a frame, so a
 block of frames is a single ``np.frombuffer`` and every conversion is a whole-array operation.
+
+The numpy code here defines every conversion.  The compiled frame codec (``_framecodec.c``)
+computes the same values bit for bit in fewer passes; each function hands its arrays to the
+codec when it is built and takes them (stored words of up to 3 dimensions, C-contiguous
+outputs), and otherwise runs its numpy code.
 """
 
 from __future__ import annotations
