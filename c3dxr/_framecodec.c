@@ -579,31 +579,35 @@ INLINE int encode_point_records(const float *v, const float *res, const uint8_t 
                                 float magnitude, char *base, const Py_ssize_t *strides, Py_ssize_t frames,
                                 Py_ssize_t points) {
     float q[3 * ENCODE_CHUNK], r[ENCODE_CHUNK];
+    int32_t words[ENCODE_CHUNK];
     int fits = 1, is_int = kind == KIND_INT16;
+    float divisor = magnitude != 0.0f ? magnitude : 1.0f; /* a residual over 1 is itself, NaN included */
     Py_ssize_t n = frames * points;
     for (Py_ssize_t first = 0; first < n; first += ENCODE_CHUNK) {
         Py_ssize_t m = n - first < ENCODE_CHUNK ? n - first : ENCODE_CHUNK;
         const float *xyz = v + 3 * first, *residual = res + first;
-        for (Py_ssize_t i = 0; i < m; i++) {
-            float rr = magnitude != 0.0f ? residual[i] / magnitude : residual[i];
-            rr = round_even(rr);
+        const uint8_t *cameras = mask + first;
+        for (Py_ssize_t i = 0; i < m; i++) { /* the residual bytes, rounded and clamped */
+            float rr = round_even(residual[i] / divisor);
             r[i] = fabsf(rr) <= FLT_MAX ? (rr < 0.0f ? 0.0f : rr > 255.0f ? 255.0f : rr) : 0.0f;
+        }
+        for (Py_ssize_t i = 0; i < m; i++) { /* the words, -1 where X, Y, Z are not all finite */
+            int valid = (fabsf(xyz[3 * i]) <= FLT_MAX) & (fabsf(xyz[3 * i + 1]) <= FLT_MAX) &
+                        (fabsf(xyz[3 * i + 2]) <= FLT_MAX);
+            int32_t word = (int32_t)(cameras[i] & 0x7F) << 8 | (int32_t)r[i];
+            words[i] = valid ? word : -1;
         }
         if (is_int)
             for (Py_ssize_t i = 0; i < 3 * m; i++)
                 q[i] = round_even(xyz[i] / magnitude);
         Py_ssize_t frame = first / points, point = first % points;
         for (Py_ssize_t i = 0; i < m; i++, point = point + 1 == points ? (frame++, 0) : point + 1) {
-            Py_ssize_t at = first + i;
             char *record = base + frame * strides[0] + point * strides[1];
-            float x = xyz[3 * i], y = xyz[3 * i + 1], z = xyz[3 * i + 2];
-            int valid = isfinite(x) && isfinite(y) && isfinite(z);
-            int32_t word = valid ? (int32_t)(mask[at] & 0x7F) << 8 | (int32_t)r[i] : -1;
+            int valid = words[i] >= 0; /* an invalid point is stored at 0, 0, 0 */
             if (!is_int) {
-                store_float(record, valid ? x : 0.0f, swap);
-                store_float(record + strides[2], valid ? y : 0.0f, swap);
-                store_float(record + 2 * strides[2], valid ? z : 0.0f, swap);
-                store_float(record + 3 * strides[2], (float)word, swap);
+                for (int k = 0; k < 3; k++)
+                    store_float(record + k * strides[2], valid ? xyz[3 * i + k] : 0.0f, swap);
+                store_float(record + 3 * strides[2], (float)words[i], swap);
                 continue;
             }
             for (int k = 0; k < 3; k++) {
@@ -612,7 +616,7 @@ INLINE int encode_point_records(const float *v, const float *res, const uint8_t 
                 fits &= in_range;
                 store16(record + k * strides[2], (uint16_t)(int16_t)(in_range ? stored : 0.0f), swap);
             }
-            store16(record + 3 * strides[2], (uint16_t)(int16_t)word, swap);
+            store16(record + 3 * strides[2], (uint16_t)(int16_t)words[i], swap);
         }
     }
     return fits;
@@ -691,6 +695,10 @@ INLINE int encode_samples(const float *v, int kind, int swap, int identity, cons
     for (Py_ssize_t f = 0; f < frames; f++) {
         for (Py_ssize_t s = 0; s < subsamples; s++, v += channels) {
             char *sample = base + f * strides[0] + s * strides[1];
+            if (kind == KIND_IEEE && identity && packed) { /* the values are the stored words */
+                memcpy(sample, v, channels * sizeof(float));
+                continue;
+            }
             if (kind == KIND_IEEE) {
                 for (Py_ssize_t c = 0; c < channels; c++, sample += strides[2])
                     store_float(sample, identity ? v[c] : (float)((double)v[c] / (double)fac[c] + off[c]), swap);
