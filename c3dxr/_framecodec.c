@@ -222,9 +222,8 @@ INLINE void store4(__m128 x, __m128 y, __m128 z, __m128i word, __m128 valid, int
     _mm_storeu_ps(xyz, x);             /* each row's fourth lane is overwritten by the next row */
     _mm_storeu_ps(xyz + 3, y);
     _mm_storeu_ps(xyz + 6, z);
-    float last[4];
-    _mm_storeu_ps(last, spare);
-    memcpy(xyz + 9, last, 12); /* not past the fourth point */
+    _mm_storel_pi((__m64 *)(xyz + 9), spare); /* the last row's x, y and z: not past the fourth point */
+    _mm_store_ss(xyz + 11, _mm_movehl_ps(spare, spare));
 }
 
 /* Native-order IEEE records packed within each frame, four points at a time. */
