@@ -585,8 +585,8 @@ def encode_file(records: FileRecords) -> Iterator[bytes | memoryview]:
     yield encode_header(header, proc)
     yield parameters
     step = max(1, ENCODE_BYTES // max(dtype.itemsize, 1))
-    frames = np.zeros(min(step, frame_count), dtype=dtype) if data_size else None
-    for start in range(0, frame_count if frames is not None else 0, step):
+    frames = np.zeros(min(step, frame_count) if data_size else 0, dtype=dtype)  # the reused buffer
+    for start in range(0, frame_count if data_size else 0, step):
         stop = min(start + step, frame_count)
         piece = frames[: stop - start]
         points = records.points

@@ -3,7 +3,8 @@
 Each array holds a :class:`FrameSource` (a path or bytes, and the data description) that maps
 the file on first use in each process; it is thread-safe and picklable, so dask workers read
 their own chunks.  A read decodes blocks of frames straight into the output, so the temporary
-memory stays bounded whatever the selection.
+memory stays bounded whatever the selection; the blocks of a large read decode side by side on
+a few threads (the compiled codec releases the GIL).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import mmap
 import os
 import threading
 from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +34,7 @@ from .file import DataDescription
 
 BLOCK_BYTES = 8 << 20  # stored bytes decoded at a time: bounds the temporary memory of a read
 CHUNK_BYTES = 64 << 20  # stored bytes per natural dask chunk
+DECODE_THREADS = min(4, os.cpu_count() or 1)  # threads decoding the blocks of one read
 WORDS_BYTES = 32 << 20  # point words kept for the other point variables (a few percent of a load)
 
 VARIABLES: dict[str, tuple[tuple[str, ...], np.dtype]] = {
@@ -40,6 +43,20 @@ VARIABLES: dict[str, tuple[tuple[str, ...], np.dtype]] = {
     "camera_masks": (("frame", "point"), np.dtype(np.uint8)),
     "analogs": (("frame", "subsample", "channel"), np.dtype(np.float32)),
 }
+
+
+_POOL: tuple[int, ThreadPoolExecutor] | None = None  # (the process it belongs to, the pool)
+_POOL_LOCK = threading.Lock()
+
+
+def _pool() -> ThreadPoolExecutor:
+    """The threads that decode the blocks of large reads, made on first use in each process (a
+    forked child gets a pool of its own: the parent's threads do not exist there)."""
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is None or _POOL[0] != os.getpid():
+            _POOL = (os.getpid(), ThreadPoolExecutor(DECODE_THREADS, thread_name_prefix="c3dxr-decode"))
+        return _POOL[1]
 
 
 class FrameSource:
@@ -149,7 +166,8 @@ class FrameArray(BackendArray):
         inner = self._decode(self.source.read(0, 0), rest).shape[1:]
         out = np.empty((len(selected), *inner), dtype=self.dtype)
         step = self.source.block_frames()
-        for at in range(0, len(selected), step):
+
+        def block(at: int) -> None:
             chosen = selected[at : at + step]
             low, high = int(chosen.min()), int(chosen.max()) + 1
             raw = self.source.read(low, high)
@@ -159,6 +177,13 @@ class FrameArray(BackendArray):
                 self._decode(raw[chosen - low], rest, out[at : at + len(chosen)])
             del raw
             self.source.release(low, high)
+
+        starts = range(0, len(selected), step)
+        if len(starts) > 1 and DECODE_THREADS > 1:  # the codec releases the GIL: blocks decode side by side
+            list(_pool().map(block, starts))
+        else:
+            for at in starts:
+                block(at)
         return out[0] if np.ndim(frames) == 0 else out
 
     def _decode(

@@ -153,3 +153,28 @@ def test_file_truncated_after_opening(tmp_path) -> None:
         f.truncate(20000)
     with pytest.raises(c3dxr.C3DError, match="shorter than its frames"):
         ds.load()
+
+
+@pytest.mark.parametrize("row", _rows())
+def test_reads_in_many_blocks_on_threads_equal_one_block(row, monkeypatch) -> None:
+    """Blocks of a few frames, decoded side by side on the decoding threads (every selection
+    form: whole, strided, a point, a channel range), give what one block for the whole read
+    gives."""
+    from c3dxr import lazy
+
+    monkeypatch.setattr(lazy, "BLOCK_BYTES", 1 << 40)
+    whole = _open(row).load()
+    frame_bytes = C3DFile.open(corpus_path(row)).data.layout.frame_bytes
+    monkeypatch.setattr(lazy, "BLOCK_BYTES", 3 * frame_bytes)
+    monkeypatch.setattr(lazy, "DECODE_THREADS", 2)
+    ds = _open(row)
+    xr.testing.assert_identical(ds.load(), whole)
+    n = ds.sizes["frame"]
+    for selection in (
+        {"frame": slice(1, n, 3)},
+        {"frame": slice(None, None, -2)},
+        {"point": 0},
+        {"channel": slice(1, 4)},
+    ):
+        selection = {k: v for k, v in selection.items() if ds.sizes.get(k, 0) > 1}
+        xr.testing.assert_identical(_open(row).isel(selection).load(), whole.isel(selection))

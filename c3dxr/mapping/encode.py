@@ -207,7 +207,9 @@ class _Encoder:
         low, high = (0, 65535) if unsigned else (-32768, 32767)
         factor = (scale * gen_scale).astype(np.float32).astype(np.float64)
         # the stored range per channel follows from the value range: (v / factor + offset) is monotonic
-        least, most = (_column_reduce(reduce, values.reshape(-1, n)).astype(np.float64) for reduce in (np.fmin, np.fmax))
+        least, most = (
+            _column_reduce(reduce, values.reshape(-1, n)).astype(np.float64) for reduce in (np.fmin, np.fmax)
+        )
         empty = ~np.isfinite(least) & ~np.isfinite(most)  # no sample, or only NaN
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             ends = np.rint(np.stack([least, most]) / factor + offset)
