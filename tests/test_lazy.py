@@ -164,7 +164,9 @@ def test_reads_in_many_blocks_on_threads_equal_one_block(row, monkeypatch) -> No
 
     monkeypatch.setattr(lazy, "BLOCK_BYTES", 1 << 40)
     whole = _open(row).load()
-    frame_bytes = C3DFile.open(corpus_path(row)).data.layout.frame_bytes
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", c3dxr.C3DWarning)
+        frame_bytes = C3DFile.open(corpus_path(row)).data.layout.frame_bytes
     monkeypatch.setattr(lazy, "BLOCK_BYTES", 3 * frame_bytes)
     monkeypatch.setattr(lazy, "DECODE_THREADS", 2)
     ds = _open(row)
