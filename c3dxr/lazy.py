@@ -32,7 +32,7 @@ from .data import (
 from .error import C3DError
 from .file import DataDescription
 
-BLOCK_BYTES = 8 << 20  # stored bytes decoded at a time: bounds the temporary memory of a read
+BLOCK_BYTES = 8 << 20  # stored bytes being decoded at a time, over all threads: bounds a read's temporaries
 CHUNK_BYTES = 64 << 20  # stored bytes per natural dask chunk
 DECODE_THREADS = min(4, os.cpu_count() or 1)  # threads decoding the blocks of one read
 WORDS_BYTES = 32 << 20  # point words kept for the other point variables (a few percent of a load)
@@ -143,8 +143,8 @@ class FrameSource:
         return tuple(sizes[d] for d in VARIABLES[variable][0])
 
     def block_frames(self) -> int:
-        """Frames per decoded block: about BLOCK_BYTES of stored data."""
-        return max(1, BLOCK_BYTES // max(self.data.layout.frame_bytes, 1))
+        """Frames per decoded block: BLOCK_BYTES of stored data shared by the decoding threads."""
+        return max(1, BLOCK_BYTES // DECODE_THREADS // max(self.data.layout.frame_bytes, 1))
 
 
 class FrameArray(BackendArray):
