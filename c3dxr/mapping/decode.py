@@ -15,6 +15,7 @@ from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
+import pandas as pd
 import xarray as xr
 
 from ..error import report
@@ -77,14 +78,16 @@ class _Builder:
         source = FrameSource(c3d.path if c3d.path is not None else bytes(c3d.raw_buffer()), d)
         point_units = c3d.strings("POINT", "UNITS")[:1] or [""]
 
-        frames = np.arange(d.first_frame, d.first_frame + n_frames, dtype=np.int64)
+        # a RangeIndex: opening takes the same time whatever the frame count (no array of numbers)
+        frames = pd.RangeIndex(d.first_frame, d.first_frame + n_frames, name="frame")
         origin = 1 if d.first_frame >= 1 else 0
-        time = (frames - origin) / d.point_rate if d.point_rate > 0 else np.full(n_frames, np.nan)
+        steps = np.arange(d.first_frame - origin, d.first_frame - origin + n_frames, dtype=np.float64)
+        time = steps / d.point_rate if d.point_rate > 0 else np.full(n_frames, np.nan)
         point_index = unique_labels(point_labels, "point")
         channel_index = unique_labels(channel_labels, "channel")
 
         coords: dict[str, Any] = {
-            "frame": ("frame", frames),
+            "frame": frames,
             "time": ("frame", time, {"units": "s", "long_name": "time of the frame on the EVENT:TIMES clock"}),
             "point": ("point", _string_coord(point_index)),
             "axis": ("axis", _string_coord(["x", "y", "z"])),
