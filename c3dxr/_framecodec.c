@@ -103,6 +103,14 @@ static void release(Buffer *b) {
     b->held = 0;
 }
 
+/* release() of up to four buffers (NULL for none). */
+static void release_all(Buffer *a, Buffer *b, Buffer *c, Buffer *d) {
+    Buffer *buffers[] = {a, b, c, d};
+    for (int i = 0; i < 4; i++)
+        if (buffers[i])
+            release(buffers[i]);
+}
+
 /* A C-contiguous buffer of exactly `count` items of `itemsize` bytes (writable for an output),
  * or None, which leaves `b` unheld. */
 static int get_contiguous(PyObject *obj, Buffer *b, Py_ssize_t count, Py_ssize_t itemsize, const char *name,
@@ -330,9 +338,7 @@ static int get_point_io(PyObject *args, int with_xyz, Buffer *records, Buffer *w
     } else if (!PyErr_Occurred()) {
         PyErr_SetString(PyExc_ValueError, "xyz is required");
     }
-    release(records);
-    release(words);
-    release(xyz);
+    release_all(records, words, xyz, NULL);
     return -1;
 }
 
@@ -347,9 +353,7 @@ static PyObject *decode_points_call(PyObject *args, int with_xyz) {
                          records.view.shape[1], kind, swap, magnitude, (int16_t *)words.view.buf,
                          xyz.held ? (float *)xyz.view.buf : NULL);
     Py_END_ALLOW_THREADS
-    release(&records);
-    release(&words);
-    release(&xyz);
+    release_all(&records, &words, &xyz, NULL);
     Py_RETURN_NONE;
 }
 
@@ -411,8 +415,7 @@ static PyObject *word_residuals(PyObject *self, PyObject *args) {
     for (Py_ssize_t i = 0; i < n; i++)
         residual[i] = w[i] < 0 ? NAN : (float)(w[i] & 0xFF) * magnitude;
     Py_END_ALLOW_THREADS
-    release(&words);
-    release(&out);
+    release_all(&words, &out, NULL, NULL);
     Py_RETURN_NONE;
 }
 
@@ -427,8 +430,7 @@ static PyObject *word_masks(PyObject *self, PyObject *args) {
     for (Py_ssize_t i = 0; i < n; i++)
         mask[i] = w[i] < 0 ? 0 : (uint8_t)((w[i] >> 8) & 0x7F);
     Py_END_ALLOW_THREADS
-    release(&words);
-    release(&out);
+    release_all(&words, &out, NULL, NULL);
     Py_RETURN_NONE;
 }
 
@@ -487,10 +489,7 @@ static PyObject *decode_analogs(PyObject *self, PyObject *args) {
         !factor.held) {
         if (!PyErr_Occurred())
             PyErr_SetString(PyExc_ValueError, "offset, factor and out are required");
-        release(&samples);
-        release(&offset);
-        release(&factor);
-        release(&out);
+        release_all(&samples, &offset, &factor, &out);
         return NULL;
     }
     const float *off = (const float *)offset.view.buf, *fac = (const float *)factor.view.buf;
@@ -521,10 +520,7 @@ static PyObject *decode_analogs(PyObject *self, PyObject *args) {
     }
     Py_END_ALLOW_THREADS
 
-    release(&samples);
-    release(&offset);
-    release(&factor);
-    release(&out);
+    release_all(&samples, &offset, &factor, &out);
     Py_RETURN_NONE;
 }
 
@@ -654,10 +650,7 @@ static PyObject *encode_points(PyObject *self, PyObject *args) {
     if (!ok) {
         if (!PyErr_Occurred())
             PyErr_SetString(PyExc_ValueError, "xyz, residuals and masks are required");
-        release(&records);
-        release(&xyz);
-        release(&residuals);
-        release(&masks);
+        release_all(&records, &xyz, &residuals, &masks);
         return NULL;
     }
     const float *v = (const float *)xyz.view.buf, *res = (const float *)residuals.view.buf;
@@ -675,10 +668,7 @@ static PyObject *encode_points(PyObject *self, PyObject *args) {
     }
     Py_END_ALLOW_THREADS
 
-    release(&records);
-    release(&xyz);
-    release(&residuals);
-    release(&masks);
+    release_all(&records, &xyz, &residuals, &masks);
     return PyBool_FromLong(fits);
 }
 
@@ -765,10 +755,7 @@ static PyObject *encode_analogs(PyObject *self, PyObject *args) {
     if (!ok) {
         if (!PyErr_Occurred())
             PyErr_SetString(PyExc_ValueError, "values, offset and factor are required");
-        release(&samples);
-        release(&values);
-        release(&offset);
-        release(&factor);
+        release_all(&samples, &values, &offset, &factor);
         return NULL;
     }
     const float *v = (const float *)values.view.buf, *fac = (const float *)factor.view.buf;
@@ -778,10 +765,7 @@ static PyObject *encode_analogs(PyObject *self, PyObject *args) {
     int fits = 1;
     float *off32 = PyMem_Malloc((channels ? channels : 1) * sizeof(float));
     if (off32 == NULL) {
-        release(&samples);
-        release(&values);
-        release(&offset);
-        release(&factor);
+        release_all(&samples, &values, &offset, &factor);
         return PyErr_NoMemory();
     }
     for (Py_ssize_t c = 0; c < channels; c++)
@@ -802,10 +786,7 @@ static PyObject *encode_analogs(PyObject *self, PyObject *args) {
     Py_END_ALLOW_THREADS
     PyMem_Free(off32);
 
-    release(&samples);
-    release(&values);
-    release(&offset);
-    release(&factor);
+    release_all(&samples, &values, &offset, &factor);
     return PyBool_FromLong(fits);
 }
 
