@@ -180,3 +180,41 @@ def test_reads_in_many_blocks_on_threads_equal_one_block(row, monkeypatch) -> No
     ):
         selection = {k: v for k, v in selection.items() if ds.sizes.get(k, 0) > 1}
         xr.testing.assert_identical(_open(row).isel(selection).load(), whole.isel(selection))
+
+
+def _load_in_child(path: str, block_bytes: int, queue) -> None:
+    from c3dxr import lazy
+
+    lazy.BLOCK_BYTES = block_bytes
+    with c3dxr.open_dataset(path) as ds:
+        queue.put(float(np.nansum(ds.points.values)))
+
+
+def test_forked_child_decodes_on_threads_of_its_own(monkeypatch) -> None:
+    """A process forked after its parent started the decoding threads gets threads of its own
+    (the parent's do not exist in the child: reusing their pool would wait forever)."""
+    import multiprocessing
+
+    from c3dxr import lazy
+
+    rows = [r for r in corpus_rows() if r["file"] == "c3d.org/sample01/Eb015pi.c3d"]
+    if not rows:
+        pytest.skip("corpus not available")
+    if "fork" not in multiprocessing.get_all_start_methods():
+        pytest.skip("no fork on this platform")
+    path = str(corpus_path(rows[0]))
+    block_bytes = 3 * C3DFile.open(path).data.layout.frame_bytes * 2
+    monkeypatch.setattr(lazy, "BLOCK_BYTES", block_bytes)
+    monkeypatch.setattr(lazy, "DECODE_THREADS", 2)
+    expected = float(np.nansum(_open(rows[0]).points.values))  # the parent's pool now exists
+    assert lazy._POOL is not None
+    context = multiprocessing.get_context("fork")
+    queue = context.Queue()
+    child = context.Process(target=_load_in_child, args=(path, block_bytes, queue))
+    child.start()
+    child.join(timeout=60)
+    if child.is_alive():
+        child.kill()
+        pytest.fail("the forked child hung decoding on the parent's threads")
+    assert child.exitcode == 0
+    assert queue.get(timeout=5) == expected
