@@ -56,12 +56,14 @@ def open_trials(
     point or channel missing from a trial is NaN there, as are the frames past a shorter trial's
     end; ``frame`` counts from each trial's start, and ``frame_number``, ``time`` (trial, frame)
     and ``source`` (trial) say where each value came from.  Parameters that differ between the
+    trials are left out of the attributes; those all trials share are kept.
+
     ``chunks`` gives dask arrays (``{}`` for the files' natural chunks), as it does for
     :func:`c3dxr.open_dataset`; ``parallel=True`` opens the files as dask tasks, on a
     ``dask.distributed`` cluster when a client is active.  Without ``chunks`` each task also
     decodes its file, so that the decoding runs in parallel and the tasks return numpy
-    arrays; with ``chunks`` the arrays stay lazy and decode wherever they are computed.  (``xarray.open_mfdataset`` cannot
-    fill a missing camera mask with 0, hence this function.)
+    arrays; with ``chunks`` the arrays stay lazy and decode wherever they are computed.
+    (``xarray.open_mfdataset`` cannot fill a missing camera mask with 0, hence this function.)
     """
     files = _files(paths)
     if not files:
