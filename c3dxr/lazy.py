@@ -73,16 +73,38 @@ class FrameSource:
         self._lock = threading.Lock()
         self._map: mmap.mmap | bytes | None = None
         self._words: OrderedDict[tuple[int, int], np.ndarray] = OrderedDict()  # recent blocks' point words
+        self._pending: dict[tuple[int, int], threading.Event] = {}  # words being worked out, by block
 
     def words(self, start: int, stop: int, records: np.ndarray) -> np.ndarray:
         """:func:`~c3dxr.data.point_words` of frames ``start:stop`` (all points), kept for the
-        next variable that decodes the same block: points, residuals and camera masks share them."""
+        next variable that decodes the same block: points, residuals and camera masks share them.
+        While another thread works them out (dask computes the variables side by side), this
+        waits for its result instead of doing the same pass again."""
+        key = (start, stop)
+        while True:
+            with self._lock:
+                words = self._words.get(key)
+                if words is not None:
+                    self._words.move_to_end(key)
+                    return words
+                pending = self._pending.get(key)
+                if pending is None:
+                    self._pending[key] = threading.Event()
+                    break
+            pending.wait()  # then the words are kept, or their owner failed and this one claims them
+        try:
+            return self.keep_words(start, stop, point_words(records, self.data.layout, self.data.scale))
+        finally:
+            self.settle(start, stop)
+
+    def claim(self, start: int, stop: int) -> bool:
+        """Whether the caller is to work out the words of frames ``start:stop``: nobody has them
+        or is working them out.  A claim ends with :meth:`settle` (after :meth:`keep_words`)."""
         with self._lock:
-            words = self._words.get((start, stop))
-            if words is not None:
-                self._words.move_to_end((start, stop))
-                return words
-        return self.keep_words(start, stop, point_words(records, self.data.layout, self.data.scale))
+            if (start, stop) in self._words or (start, stop) in self._pending:
+                return False
+            self._pending[(start, stop)] = threading.Event()
+            return True
 
     def keep_words(self, start: int, stop: int, words: np.ndarray) -> np.ndarray:
         """Keep the point words of frames ``start:stop`` (all points) for :meth:`words`."""
@@ -92,6 +114,13 @@ class FrameSource:
             while sum(w.nbytes for w in self._words.values()) > WORDS_BYTES and len(self._words) > 1:
                 self._words.popitem(last=False)
         return words
+
+    def settle(self, start: int, stop: int) -> None:
+        """End a claim on the words of frames ``start:stop``: the threads waiting for them go on."""
+        with self._lock:
+            pending = self._pending.pop((start, stop), None)
+        if pending is not None:
+            pending.set()
 
     def _buffer(self) -> mmap.mmap | bytes:
         with self._lock:
@@ -214,13 +243,18 @@ class FrameArray(BackendArray):
                 return residuals_from_words(words, data.scale, out)
             return camera_masks_from_words(words, out)
         words = np.empty(records.shape[:-1], dtype=np.int16)  # the coordinates' pass works them out too
-        axis = tuple(rest[1:])
-        if not axis or axis == (slice(None),):
-            decoded = decode_coordinates(records, data.layout, data.scale, out, words)
-        else:
-            decoded = decode_coordinates(records, data.layout, data.scale, words=words)[(Ellipsis,) + axis]
-        if shared is not None:
-            self.source.keep_words(*shared, words)
+        owner = shared is not None and self.source.claim(*shared)
+        try:
+            axis = tuple(rest[1:])
+            if not axis or axis == (slice(None),):
+                decoded = decode_coordinates(records, data.layout, data.scale, out, words)
+            else:
+                decoded = decode_coordinates(records, data.layout, data.scale, words=words)[(Ellipsis,) + axis]
+            if shared is not None:
+                self.source.keep_words(*shared, words)
+        finally:
+            if owner and shared is not None:
+                self.source.settle(*shared)
         if out is None or decoded is out:
             return decoded
         out[...] = decoded

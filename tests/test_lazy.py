@@ -218,3 +218,40 @@ def test_forked_child_decodes_on_threads_of_its_own(monkeypatch) -> None:
         pytest.fail("the forked child hung decoding on the parent's threads")
     assert child.exitcode == 0
     assert queue.get(timeout=5) == expected
+
+
+@pytest.mark.parametrize("row", _rows()[:1])
+def test_variables_decoded_side_by_side_work_out_the_words_once(row, monkeypatch) -> None:
+    """Residuals and camera masks read at once from two threads (as dask computes them) share one
+    pass over the point records: the second waits for the first's words."""
+    import threading
+    import time
+
+    from c3dxr import lazy
+
+    calls = []
+    original = lazy.point_words
+
+    def slow(records, *args, **kwargs):
+        if len(records):  # not the zero-frame probe a read makes of the variable's shape
+            calls.append(1)
+            time.sleep(0.3)  # long enough for the other thread to ask for the same block
+        return original(records, *args, **kwargs)
+
+    monkeypatch.setattr(lazy, "point_words", slow)
+    monkeypatch.setattr(lazy, "BLOCK_BYTES", 1 << 40)  # one block
+    whole = _open(row).load()
+    calls.clear()
+    ds = _open(row)
+    got = {}
+    threads = [
+        threading.Thread(target=lambda name=name: got.__setitem__(name, ds[name].values))
+        for name in ("residuals", "camera_masks")
+    ]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(calls) == 1
+    for name, values in got.items():
+        np.testing.assert_array_equal(values, whole[name].values)
