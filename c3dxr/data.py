@@ -27,6 +27,8 @@ try:  # the compiled frame codec: the same results as the numpy code here, in fe
 except ImportError:  # built without a C compiler
     framecodec = None
 
+_POINT_RANGE_ERROR = "coordinates exceed the int16 range at this POINT:SCALE"
+
 
 @dataclass(frozen=True)
 class FrameLayout:
@@ -155,6 +157,21 @@ def _codec(stored: np.ndarray, *arrays: np.ndarray) -> ModuleType | None:
     return None
 
 
+def _per_channel(values: np.ndarray, channels: int) -> np.ndarray:
+    """A per-channel scale or offset as the compiled codec takes it: one contiguous entry each."""
+    return np.ascontiguousarray(np.broadcast_to(values, (channels,)))
+
+
+def _analog_range(layout: FrameLayout) -> tuple[int, int]:
+    """The stored range of an integer analog sample."""
+    return (0, 65535) if layout.unsigned_analogs else (-32768, 32767)
+
+
+def _analog_range_error(layout: FrameLayout) -> ValueError:
+    low, high = _analog_range(layout)
+    return ValueError(f"analog samples exceed the range {low}..{high} at these ANALOG:SCALE/OFFSET")
+
+
 def _records(raw: np.ndarray) -> np.ndarray:
     """Point records (..., 4) as the compiled codec takes them: (frame, point, 4)."""
     return raw.reshape(1, 1, 4) if raw.ndim == 1 else raw[:, None] if raw.ndim == 2 else raw
@@ -266,8 +283,7 @@ def decode_analogs(
     if out is None:
         out = np.empty(raw.shape, dtype=np.float32)
     if (codec := _codec(raw, out)) is not None and raw.ndim == 3:
-        per_channel = raw.shape[-1:]
-        offset32, factor = (np.ascontiguousarray(np.broadcast_to(v, per_channel)) for v in (offset32, factor))
+        offset32, factor = _per_channel(offset32, raw.shape[-1]), _per_channel(factor, raw.shape[-1])
         codec.decode_analogs(raw, _word_kind(layout, analog=True), _swap(layout), offset32, factor, out)
         return out
     if layout.vax:
@@ -304,7 +320,7 @@ def encode_points(data: PointData, layout: FrameLayout, scale: float, out: np.nd
     if codec is not None and decoded_form and scalable and out.ndim == 3 and not layout.vax:
         kind = codec.KIND_IEEE if layout.is_float else codec.KIND_INT16
         if not codec.encode_points(xyz, residuals, masks, kind, _swap(layout), float(magnitude), out):
-            raise ValueError("coordinates exceed the int16 range at this POINT:SCALE")
+            raise ValueError(_POINT_RANGE_ERROR)
         return out
     valid = _all_finite(xyz)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # few, small temporaries
@@ -330,7 +346,7 @@ def encode_points(data: PointData, layout: FrameLayout, scale: float, out: np.nd
             stored = np.rint(xyz / magnitude)
         stored[~valid] = 0
         if stored.size and (stored.min() < -32768 or stored.max() > 32767):
-            raise ValueError("coordinates exceed the int16 range at this POINT:SCALE")
+            raise ValueError(_POINT_RANGE_ERROR)
         np.copyto(out[..., :3], stored, casting="unsafe")
         out[..., 3] = word
     out[..., :3][~valid] = 0
@@ -361,13 +377,10 @@ def encode_analogs(
     values = np.asarray(values)
     codec = _codec(out, values)
     if codec is not None and values.dtype == np.float32 and out.ndim == 3 and not layout.vax:
-        per_channel = out.shape[-1:]
-        offset64 = np.ascontiguousarray(np.broadcast_to(offset, per_channel))
-        factor32 = np.ascontiguousarray(np.broadcast_to(factor, per_channel))
+        offset64, factor32 = _per_channel(offset, out.shape[-1]), _per_channel(factor, out.shape[-1])
         kind = _word_kind(layout, analog=True)
         if not codec.encode_analogs(values, kind, _swap(layout), identity, offset64, factor32, out):
-            low, high = (0, 65535) if layout.unsigned_analogs else (-32768, 32767)
-            raise ValueError(f"analog samples exceed the range {low}..{high} at these ANALOG:SCALE/OFFSET")
+            raise _analog_range_error(layout)
         return out
     if layout.is_float:
         stored = np.asarray(values, np.float64) / factor + offset if not identity else np.asarray(values)
@@ -383,8 +396,8 @@ def encode_analogs(
             stored += offset.astype(stored.dtype)
         stored[np.isnan(stored)] = 0  # a missing sample is stored as the offset's zero
         np.rint(stored, out=stored)
-    low, high = (0, 65535) if layout.unsigned_analogs else (-32768, 32767)
+    low, high = _analog_range(layout)
     if stored.size and (stored.min() < low or stored.max() > high):
-        raise ValueError(f"analog samples exceed the range {low}..{high} at these ANALOG:SCALE/OFFSET")
+        raise _analog_range_error(layout)
     np.copyto(out, stored, casting="unsafe")
     return out
