@@ -563,56 +563,129 @@ static int get_target(PyObject *obj, Buffer *b, Py_ssize_t itemsize, const char 
     return 0;
 }
 
-/* encode_points' loop for one word kind and byte order; returns whether every integer
- * coordinate fitted. */
-enum { ENCODE_CHUNK = 1024 }; /* points whose divisions are done a chunk at a time, vectorised */
+/* One point's record, as data.py's encode_points defines it: W = mask << 8 | residual byte (the
+ * residual over `divisor`, rounded half to even, clamped to 0..255, 0 if not finite) when X, Y,
+ * Z are all finite, else 0, 0, 0 and W = -1; integer X, Y, Z rounded from value / magnitude,
+ * 0 where outside -32768..32767.  Returns whether every integer coordinate fitted. */
+INLINE int encode_record(const float *xyz, float residual, uint8_t mask, int is_int, int swap, float magnitude,
+                         float divisor, char *record, Py_ssize_t s2) {
+    int valid = (fabsf(xyz[0]) <= FLT_MAX) & (fabsf(xyz[1]) <= FLT_MAX) & (fabsf(xyz[2]) <= FLT_MAX);
+    float rr = round_even(residual / divisor);
+    float r = fabsf(rr) <= FLT_MAX ? (rr < 0.0f ? 0.0f : rr > 255.0f ? 255.0f : rr) : 0.0f;
+    int32_t word = valid ? (int32_t)(mask & 0x7F) << 8 | (int32_t)r : -1;
+    if (!is_int) {
+        for (int k = 0; k < 3; k++)
+            store_float(record + k * s2, valid ? xyz[k] : 0.0f, swap);
+        store_float(record + 3 * s2, (float)word, swap);
+        return 1;
+    }
+    int fits = 1;
+    for (int k = 0; k < 3; k++) {
+        float stored = valid ? round_even(xyz[k] / magnitude) : 0.0f;
+        int in_range = stored >= -32768.0f && stored <= 32767.0f;
+        fits &= in_range;
+        store16(record + k * s2, (uint16_t)(int16_t)(in_range ? stored : 0.0f), swap);
+    }
+    store16(record + 3 * s2, (uint16_t)(int16_t)word, swap);
+    return fits;
+}
+
+#if defined(__SSE2__)
+/* Each 16-bit lane's bytes swapped. */
+INLINE __m128i swap16x8(__m128i v) { return _mm_or_si128(_mm_slli_epi16(v, 8), _mm_srli_epi16(v, 8)); }
+
+/* Where int32 lanes lie in low..high. */
+INLINE __m128i within(__m128i q, int32_t low, int32_t high) {
+    return _mm_and_si128(_mm_cmpgt_epi32(q, _mm_set1_epi32(low - 1)), _mm_cmplt_epi32(q, _mm_set1_epi32(high + 1)));
+}
+
+/* Four points' records as encode_record writes them, from their X, Y, Z (12 floats), residuals
+ * and masks, into native IEEE or (either byte order) int16 records side by side.  Rounding
+ * is _mm_cvtps_epi32's, half to even in the default rounding mode like round_even; values
+ * past the int32 range become 0x80000000, outside the int16 range.  Returns a non-zero
+ * movemask where a valid point's coordinate did not fit. */
+INLINE int encode4(const float *xyz, const float *residual, const uint8_t *mask, int is_int, int swap,
+                   __m128 magnitude, __m128 divisor, char *records) {
+    const __m128 magnitude_mask = _mm_castsi128_ps(_mm_set1_epi32(0x7FFFFFFF)), largest = _mm_set1_ps(FLT_MAX);
+    __m128 a = _mm_loadu_ps(xyz), b = _mm_loadu_ps(xyz + 4), c = _mm_loadu_ps(xyz + 8);
+    /* x0 y0 z0 x1 | y1 z1 x2 y2 | z2 x3 y3 z3 to lanes of x, y and z */
+    __m128 t0 = _mm_shuffle_ps(b, c, _MM_SHUFFLE(2, 1, 3, 2)); /* x2 y2 x3 y3 */
+    __m128 t1 = _mm_shuffle_ps(a, b, _MM_SHUFFLE(1, 0, 2, 1)); /* y0 z0 y1 z1 */
+    __m128 x = _mm_shuffle_ps(a, t0, _MM_SHUFFLE(2, 0, 3, 0));
+    __m128 y = _mm_shuffle_ps(t1, t0, _MM_SHUFFLE(3, 1, 2, 0));
+    __m128 z = _mm_shuffle_ps(t1, c, _MM_SHUFFLE(3, 0, 3, 1));
+    __m128 valid = _mm_and_ps(_mm_cmple_ps(_mm_and_ps(x, magnitude_mask), largest),
+                              _mm_cmple_ps(_mm_and_ps(y, magnitude_mask), largest));
+    valid = _mm_and_ps(valid, _mm_cmple_ps(_mm_and_ps(z, magnitude_mask), largest));
+    __m128i keep = _mm_castps_si128(valid);
+
+    __m128 rr = _mm_div_ps(_mm_loadu_ps(residual), divisor);
+    __m128 r_finite = _mm_cmple_ps(_mm_and_ps(rr, magnitude_mask), largest);
+    rr = _mm_max_ps(_mm_min_ps(rr, _mm_set1_ps(255.0f)), _mm_setzero_ps()); /* NaN: masked out next */
+    __m128i r = _mm_and_si128(_mm_cvtps_epi32(rr), _mm_castps_si128(r_finite));
+    int32_t four_masks;
+    memcpy(&four_masks, mask, 4);
+    __m128i m = _mm_unpacklo_epi8(_mm_cvtsi32_si128(four_masks), _mm_setzero_si128());
+    m = _mm_and_si128(_mm_unpacklo_epi16(m, _mm_setzero_si128()), _mm_set1_epi32(0x7F));
+    __m128i word = _mm_or_si128(_mm_slli_epi32(m, 8), r);
+    word = _mm_or_si128(_mm_and_si128(keep, word), _mm_andnot_si128(keep, _mm_set1_epi32(-1)));
+
+    if (!is_int) {
+        __m128 w = _mm_cvtepi32_ps(word);
+        x = _mm_and_ps(x, valid);
+        y = _mm_and_ps(y, valid);
+        z = _mm_and_ps(z, valid);
+        _MM_TRANSPOSE4_PS(x, y, z, w);
+        _mm_storeu_ps((float *)records, x);
+        _mm_storeu_ps((float *)records + 4, y);
+        _mm_storeu_ps((float *)records + 8, z);
+        _mm_storeu_ps((float *)records + 12, w);
+        return 0;
+    }
+    __m128i qx = _mm_cvtps_epi32(_mm_div_ps(x, magnitude)), qy = _mm_cvtps_epi32(_mm_div_ps(y, magnitude)),
+            qz = _mm_cvtps_epi32(_mm_div_ps(z, magnitude));
+    __m128i fit_x = within(qx, -32768, 32767), fit_y = within(qy, -32768, 32767), fit_z = within(qz, -32768, 32767);
+    __m128i misfit = _mm_andnot_si128(_mm_and_si128(fit_x, _mm_and_si128(fit_y, fit_z)), keep);
+    qx = _mm_and_si128(qx, _mm_and_si128(fit_x, keep));
+    qy = _mm_and_si128(qy, _mm_and_si128(fit_y, keep));
+    qz = _mm_and_si128(qz, _mm_and_si128(fit_z, keep));
+    __m128i xy = _mm_packs_epi32(qx, qy), zw = _mm_packs_epi32(qz, word); /* x0..x3 y0..y3 | z0..z3 w0..w3 */
+    __m128i xz = _mm_unpacklo_epi16(xy, zw), yw = _mm_unpackhi_epi16(xy, zw);
+    __m128i first = _mm_unpacklo_epi16(xz, yw), second = _mm_unpackhi_epi16(xz, yw);
+    if (swap) {
+        first = swap16x8(first);
+        second = swap16x8(second);
+    }
+    _mm_storeu_si128((__m128i *)records, first);
+    _mm_storeu_si128((__m128i *)records + 1, second);
+    return _mm_movemask_epi8(misfit);
+}
+#endif
 
 /* encode_points' loop for one word kind and byte order; returns whether every integer
- * coordinate fitted.  The divisions by magnitude (and their rounding) run first over a chunk of
- * points, as flat loops the compiler vectorises; the records are then written point by point. */
-INLINE int encode_point_records(const float *v, const float *res, const uint8_t *mask, int kind, int swap,
+ * coordinate fitted.  Records packed within each frame (native IEEE, int16 in either order)
+ * go four points at a time. */
+INLINE int encode_point_records(const float *xyz, const float *residual, const uint8_t *mask, int kind, int swap,
                                 float magnitude, char *base, const Py_ssize_t *strides, Py_ssize_t frames,
                                 Py_ssize_t points) {
-    float q[3 * ENCODE_CHUNK], r[ENCODE_CHUNK];
-    int32_t words[ENCODE_CHUNK];
     int fits = 1, is_int = kind == KIND_INT16;
     float divisor = magnitude != 0.0f ? magnitude : 1.0f; /* a residual over 1 is itself, NaN included */
-    Py_ssize_t n = frames * points;
-    for (Py_ssize_t first = 0; first < n; first += ENCODE_CHUNK) {
-        Py_ssize_t m = n - first < ENCODE_CHUNK ? n - first : ENCODE_CHUNK;
-        const float *xyz = v + 3 * first, *residual = res + first;
-        const uint8_t *cameras = mask + first;
-        for (Py_ssize_t i = 0; i < m; i++) { /* the residual bytes, rounded and clamped */
-            float rr = round_even(residual[i] / divisor);
-            r[i] = fabsf(rr) <= FLT_MAX ? (rr < 0.0f ? 0.0f : rr > 255.0f ? 255.0f : rr) : 0.0f;
+    int packed = strides[2] == word_size(kind) && strides[1] == 4 * word_size(kind) && (is_int || !swap);
+    for (Py_ssize_t f = 0; f < frames; f++) {
+        char *record = base + f * strides[0];
+        Py_ssize_t p = 0;
+#if defined(__SSE2__)
+        if (packed) {
+            const __m128 m = _mm_set1_ps(magnitude), d = _mm_set1_ps(divisor);
+            int misfit = 0;
+            for (; p + 4 <= points; p += 4, xyz += 12, residual += 4, mask += 4, record += 4 * strides[1])
+                misfit |= encode4(xyz, residual, mask, is_int, swap, m, d, record);
+            fits &= !misfit;
         }
-        for (Py_ssize_t i = 0; i < m; i++) { /* the words, -1 where X, Y, Z are not all finite */
-            int valid = (fabsf(xyz[3 * i]) <= FLT_MAX) & (fabsf(xyz[3 * i + 1]) <= FLT_MAX) &
-                        (fabsf(xyz[3 * i + 2]) <= FLT_MAX);
-            int32_t word = (int32_t)(cameras[i] & 0x7F) << 8 | (int32_t)r[i];
-            words[i] = valid ? word : -1;
-        }
-        if (is_int)
-            for (Py_ssize_t i = 0; i < 3 * m; i++)
-                q[i] = round_even(xyz[i] / magnitude);
-        Py_ssize_t frame = first / points, point = first % points;
-        for (Py_ssize_t i = 0; i < m; i++, point = point + 1 == points ? (frame++, 0) : point + 1) {
-            char *record = base + frame * strides[0] + point * strides[1];
-            int valid = words[i] >= 0; /* an invalid point is stored at 0, 0, 0 */
-            if (!is_int) {
-                for (int k = 0; k < 3; k++)
-                    store_float(record + k * strides[2], valid ? xyz[3 * i + k] : 0.0f, swap);
-                store_float(record + 3 * strides[2], (float)words[i], swap);
-                continue;
-            }
-            for (int k = 0; k < 3; k++) {
-                float stored = valid ? q[3 * i + k] : 0.0f;
-                int in_range = stored >= -32768.0f && stored <= 32767.0f;
-                fits &= in_range;
-                store16(record + k * strides[2], (uint16_t)(int16_t)(in_range ? stored : 0.0f), swap);
-            }
-            store16(record + 3 * strides[2], (uint16_t)(int16_t)words[i], swap);
-        }
+#endif
+        (void)packed;
+        for (; p < points; p++, xyz += 3, residual++, mask++, record += strides[1])
+            fits &= encode_record(xyz, *residual, *mask, is_int, swap, magnitude, divisor, record, strides[2]);
     }
     return fits;
 }
@@ -672,19 +745,46 @@ static PyObject *encode_points(PyObject *self, PyObject *args) {
     return PyBool_FromLong(fits);
 }
 
+#if defined(__SSE2__)
+/* Eight samples of a row into native or swapped 16-bit words, as encode_samples' scalar loop
+ * computes them (cvtps rounding as in encode4); returns a non-zero movemask where one did not
+ * fit the kind's range. */
+INLINE int encode8(const float *v, const float *fac, const float *off32, int is_unsigned, int swap, int identity,
+                   char *sample) {
+    __m128i q[2], fit[2];
+    for (int h = 0; h < 2; h++) {
+        __m128 x = _mm_loadu_ps(v + 4 * h);
+        if (!identity)
+            x = _mm_add_ps(_mm_div_ps(x, _mm_loadu_ps(fac + 4 * h)), _mm_loadu_ps(off32 + 4 * h));
+        x = _mm_and_ps(x, _mm_cmpeq_ps(x, x)); /* NaN stores 0 */
+        q[h] = _mm_cvtps_epi32(x);
+        fit[h] = is_unsigned ? within(q[h], 0, 65535) : within(q[h], -32768, 32767);
+        q[h] = _mm_and_si128(q[h], fit[h]);
+        if (is_unsigned) /* 0..65535 moved to the int16 range, packed, moved back */
+            q[h] = _mm_sub_epi32(q[h], _mm_set1_epi32(32768));
+    }
+    __m128i words = _mm_packs_epi32(q[0], q[1]);
+    if (is_unsigned)
+        words = _mm_xor_si128(words, _mm_set1_epi16((short)0x8000));
+    if (swap)
+        words = swap16x8(words);
+    _mm_storeu_si128((__m128i *)sample, words);
+    return _mm_movemask_epi8(_mm_andnot_si128(_mm_and_si128(fit[0], fit[1]), _mm_set1_epi32(-1)));
+}
+#endif
+
 /* encode_analogs' loop for one word kind, byte order and identity; returns whether every
- * integer sample fitted. */
-/* encode_analogs' loop for one word kind, byte order and identity; returns whether every
- * integer sample fitted.  off32 is the offset as float32, what integer storage adds. */
+ * integer sample fitted.  off32 is the offset as float32, what integer storage adds.  16-bit
+ * words side by side (in either byte order) go eight at a time. */
 INLINE int encode_samples(const float *v, int kind, int swap, int identity, const double *off, const float *off32,
                           const float *fac, char *base, const Py_ssize_t *strides, Py_ssize_t frames,
                           Py_ssize_t subsamples, Py_ssize_t channels) {
     float low = kind == KIND_UINT16 ? 0.0f : -32768.0f, high = kind == KIND_UINT16 ? 65535.0f : 32767.0f;
-    int fits = 1, packed = !swap && strides[2] == word_size(kind);
+    int fits = 1, packed = strides[2] == word_size(kind);
     for (Py_ssize_t f = 0; f < frames; f++) {
         for (Py_ssize_t s = 0; s < subsamples; s++, v += channels) {
             char *sample = base + f * strides[0] + s * strides[1];
-            if (kind == KIND_IEEE && identity && packed) { /* the values are the stored words */
+            if (kind == KIND_IEEE && identity && packed && !swap) { /* the values are the stored words */
                 memcpy(sample, v, channels * sizeof(float));
                 continue;
             }
@@ -693,26 +793,16 @@ INLINE int encode_samples(const float *v, int kind, int swap, int identity, cons
                     store_float(sample, identity ? v[c] : (float)((double)v[c] / (double)fac[c] + off[c]), swap);
                 continue;
             }
-            if (packed && channels <= ENCODE_CHUNK) { /* native 16-bit words side by side: loops that vectorise */
-                float q[ENCODE_CHUNK];
-                int row_fits = 1;
-                for (Py_ssize_t c = 0; c < channels; c++) {
-                    float x = identity ? v[c] : v[c] / fac[c] + off32[c];
-                    x = round_even(x != x ? 0.0f : x);
-                    int in_range = (x >= low) & (x <= high);
-                    row_fits &= in_range;
-                    q[c] = in_range ? x : 0.0f;
-                }
-                if (kind == KIND_UINT16)
-                    for (Py_ssize_t c = 0; c < channels; c++)
-                        ((uint16_t *)sample)[c] = (uint16_t)(int32_t)q[c];
-                else
-                    for (Py_ssize_t c = 0; c < channels; c++)
-                        ((int16_t *)sample)[c] = (int16_t)(int32_t)q[c];
-                fits &= row_fits;
-                continue;
+            Py_ssize_t c = 0;
+#if defined(__SSE2__)
+            if (packed) {
+                int misfit = 0;
+                for (; c + 8 <= channels; c += 8, sample += 16)
+                    misfit |= encode8(v + c, fac + c, off32 + c, kind == KIND_UINT16, swap, identity, sample);
+                fits &= !misfit;
             }
-            for (Py_ssize_t c = 0; c < channels; c++, sample += strides[2]) {
+#endif
+            for (; c < channels; c++, sample += strides[2]) {
                 float q = identity ? v[c] : v[c] / fac[c] + off32[c];
                 q = round_even(isnan(q) ? 0.0f : q);
                 int in_range = q >= low && q <= high;

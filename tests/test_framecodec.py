@@ -272,18 +272,23 @@ def test_numpy_fallback_loads_the_same_dataset(processor, storage, tmp_path, mon
 
 def encode_both(monkeypatch, points, layout, scale, analogs=None, analog_args=None):
     """encode_points / encode_analogs with the codec and with numpy: the same bytes, or the same
-    ValueError message."""
+    ValueError message, for each."""
     from c3dxr.data import encode_analogs, encode_points
 
     def run():
-        try:
-            frames = np.zeros(points.points.shape[0], layout.dtype)
-            encode_points(points, layout, scale, out=frames["points"])
-            if analogs is not None:
-                encode_analogs(analogs, layout, *analog_args, out=frames["analogs"])
-            return frames.tobytes()
-        except ValueError as exc:
-            return str(exc)
+        """Each field's bytes, or its ValueError message: a misfit of one leaves the other checked."""
+        frames = np.zeros(points.points.shape[0], layout.dtype)
+        results = []
+        for field, encode in (
+            ("points", lambda out: encode_points(points, layout, scale, out=out)),
+            ("analogs", lambda out: analogs is not None and encode_analogs(analogs, layout, *analog_args, out=out)),
+        ):
+            try:
+                encode(frames[field])
+                results.append(frames[field].tobytes())
+            except ValueError as exc:
+                results.append(str(exc))
+        return results
 
     compiled = run()
     with monkeypatch.context() as m:
@@ -298,8 +303,9 @@ def encode_case(draw):
 
     processor = draw(st.sampled_from(list(PROCESSORS.values())))
     is_float = draw(st.booleans())
-    frames, points = draw(st.integers(0, 4)), draw(st.integers(0, 7))
-    subsamples, channels = draw(st.integers(1, 2)), draw(st.integers(0, 5))
+    # counts that reach the codec's four-points and eight-samples loops and leave remainders
+    frames, points = draw(st.integers(0, 4)), draw(st.integers(0, 11))
+    subsamples, channels = draw(st.integers(1, 2)), draw(st.integers(0, 19))
     unsigned = draw(st.booleans()) and not is_float
     layout = FrameLayout(processor, is_float, points, subsamples, channels, unsigned_analogs=unsigned)
     coordinate = st.one_of(st.sampled_from(EDGE_FLOATS), st.floats(-4000, 4000, width=32))
@@ -310,11 +316,15 @@ def encode_case(draw):
     point_data = PointData(xyz.reshape(frames, points, 3), res.reshape(frames, points), masks.reshape(frames, points))
     scale = draw(st.sampled_from([-1.0, -0.01, 0.1, 0.05, 1.0, 1e-30, 7.0]))
     n = frames * subsamples * channels
-    value = st.one_of(st.sampled_from(EDGE_FLOATS), st.floats(-40000, 70000, width=32))
+    if draw(st.booleans()):  # any values: many fall outside the stored range
+        value = st.one_of(st.sampled_from(EDGE_FLOATS), st.floats(-40000, 70000, width=32))
+        factors, offsets = [1.0, 0.5, 0.0, 1e-3, -2.0], [0, 0, 2048, 32768, -5]
+    else:  # values that fit, NaN and half steps among them, so that whole rows get encoded
+        value = st.one_of(st.sampled_from([np.nan, 0.5, -0.5, 1.5, 2.5, -0.0]), st.floats(-300, 300, width=32))
+        factors, offsets = [1.0, 0.5, -2.0, 0.05], [32768] if unsigned else [0, 2048, -5]
     analogs = np.array(draw(st.lists(value, min_size=n, max_size=n)), np.float32).reshape(frames, subsamples, channels)
-    factors = st.sampled_from([1.0, 0.5, 0.0, 1e-3, -2.0])
-    analog_scale = np.array(draw(st.lists(factors, min_size=channels, max_size=channels)))
-    offset = np.array(draw(st.lists(st.sampled_from([0, 0, 2048, 32768, -5]), min_size=channels, max_size=channels)))
+    analog_scale = np.array(draw(st.lists(st.sampled_from(factors), min_size=channels, max_size=channels)))
+    offset = np.array(draw(st.lists(st.sampled_from(offsets), min_size=channels, max_size=channels)))
     gen_scale = draw(st.sampled_from([1.0, 0.25]))
     return point_data, layout, scale, analogs, (analog_scale, offset, gen_scale)
 
@@ -326,6 +336,49 @@ def test_generated_frames_encode_alike(case):
     points, layout, scale, analogs, analog_args = case
     with pytest.MonkeyPatch.context() as monkeypatch, np.errstate(all="ignore"):
         encode_both(monkeypatch, points, layout, scale, analogs, analog_args)
+
+
+# stored values at the ends of the int16 range, then just past them (rounding half to even)
+FITTING_ENDS = [-32768.0, -32768.5, -32767.5, 32767.0, 32767.4, 32766.5]
+MISFITTING_ENDS = [-32768.6, -32769.0, 32767.5, 32768.0]
+
+
+@needs_codec
+@pytest.mark.parametrize("processor", ["intel", "mips"])  # both byte orders of int16 words
+@pytest.mark.parametrize("unsigned", [False, True])
+def test_analog_range_ends_encode_alike(processor, unsigned, monkeypatch):
+    """Each end value in each position of a 19-channel row (the codec's eight-sample loop twice,
+    then three left over): the same words, or the same refusal."""
+    from c3dxr.data import PointData
+
+    layout = FrameLayout(PROCESSORS[processor], False, 0, 2, 19, unsigned_analogs=unsigned)
+    offset = np.full(19, 32768.0 if unsigned else 0.0)  # stored = value + offset
+    no_points = PointData(np.empty((1, 0, 3), np.float32), np.empty((1, 0), np.float32), np.empty((1, 0), np.uint8))
+    for value in FITTING_ENDS + MISFITTING_ENDS:
+        for position in range(2 * 19):
+            samples = np.linspace(-100, 100, 2 * 19, dtype=np.float32)
+            samples[position] = value
+            args = (np.ones(19), offset, 1.0)
+            encode_both(monkeypatch, no_points, layout, 1.0, samples.reshape(1, 2, 19), args)
+
+
+@needs_codec
+@pytest.mark.parametrize("processor", ["intel", "mips"])
+def test_coordinate_range_ends_encode_alike(processor, monkeypatch):
+    """Each end value as each coordinate of 7 points (the codec's four-point loop, then three
+    left over), in a valid point and in one made invalid by a NaN coordinate."""
+    from c3dxr.data import PointData
+
+    layout = FrameLayout(PROCESSORS[processor], False, 7, 1, 0)
+    for value in FITTING_ENDS + MISFITTING_ENDS:
+        for position in range(7 * 3):
+            for invalid in (False, True):
+                xyz = np.linspace(-1000, 1000, 7 * 3, dtype=np.float32)
+                xyz[position] = value
+                if invalid:  # the out-of-range coordinate of an invalid point is not stored
+                    xyz[position - position % 3 + (position + 1) % 3] = np.nan
+                points = PointData(xyz.reshape(1, 7, 3), np.full((1, 7), 2.5, np.float32), np.full((1, 7), 5, np.uint8))
+                encode_both(monkeypatch, points, layout, 1.0)
 
 
 @needs_codec
