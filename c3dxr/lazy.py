@@ -14,7 +14,6 @@ import mmap
 import os
 import threading
 from collections import OrderedDict
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +21,7 @@ import numpy as np
 from xarray.backends import BackendArray
 from xarray.core import indexing
 
+from . import workers
 from .data import (
     camera_masks_from_words,
     decode_analogs,
@@ -34,7 +34,6 @@ from .file import DataDescription
 
 BLOCK_BYTES = 8 << 20  # stored bytes being decoded at a time, over all threads: bounds a read's temporaries
 CHUNK_BYTES = 64 << 20  # stored bytes per natural dask chunk
-DECODE_THREADS = min(4, os.cpu_count() or 1)  # threads decoding the blocks of one read
 WORDS_BYTES = 32 << 20  # point words kept for the other point variables (a few percent of a load)
 
 VARIABLES: dict[str, tuple[tuple[str, ...], np.dtype]] = {
@@ -43,20 +42,6 @@ VARIABLES: dict[str, tuple[tuple[str, ...], np.dtype]] = {
     "camera_masks": (("frame", "point"), np.dtype(np.uint8)),
     "analogs": (("frame", "subsample", "channel"), np.dtype(np.float32)),
 }
-
-
-_POOL: tuple[int, ThreadPoolExecutor] | None = None  # (the process it belongs to, the pool)
-_POOL_LOCK = threading.Lock()
-
-
-def _pool() -> ThreadPoolExecutor:
-    """The threads that decode the blocks of large reads, made on first use in each process (a
-    forked child gets a pool of its own: the parent's threads do not exist there)."""
-    global _POOL
-    with _POOL_LOCK:
-        if _POOL is None or _POOL[0] != os.getpid():
-            _POOL = (os.getpid(), ThreadPoolExecutor(DECODE_THREADS, thread_name_prefix="c3dxr-decode"))
-        return _POOL[1]
 
 
 class FrameSource:
@@ -173,7 +158,7 @@ class FrameSource:
 
     def block_frames(self) -> int:
         """Frames per decoded block: BLOCK_BYTES of stored data shared by the decoding threads."""
-        return max(1, BLOCK_BYTES // DECODE_THREADS // max(self.data.layout.frame_bytes, 1))
+        return max(1, BLOCK_BYTES // workers.THREADS // max(self.data.layout.frame_bytes, 1))
 
 
 class FrameArray(BackendArray):
@@ -207,12 +192,7 @@ class FrameArray(BackendArray):
             del raw
             self.source.release(low, high)
 
-        starts = range(0, len(selected), step)
-        if len(starts) > 1 and DECODE_THREADS > 1:  # the codec releases the GIL: blocks decode side by side
-            list(_pool().map(block, starts))
-        else:
-            for at in starts:
-                block(at)
+        workers.side_by_side(block, range(0, len(selected), step))
         return out[0] if np.ndim(frames) == 0 else out
 
     def _decode(

@@ -1,0 +1,63 @@
+"""The threads that decode and encode blocks of frames side by side.
+
+The compiled codec releases the GIL in its loops, so the blocks of one large read or write run
+on a few threads.  The pool is made on first use in each process: a forked child gets a pool of
+its own, as the parent's threads do not exist there.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor, wait
+
+THREADS = min(4, os.cpu_count() or 1)  # threads working on the blocks of one read or write
+
+_POOL: tuple[int, ThreadPoolExecutor] | None = None  # (the process it belongs to, the pool)
+_POOL_LOCK = threading.Lock()
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is None or _POOL[0] != os.getpid():
+            _POOL = (os.getpid(), ThreadPoolExecutor(THREADS, thread_name_prefix="c3dxr-frames"))
+        return _POOL[1]
+
+
+def start(job: Callable[[int], None], starts: Sequence[int]) -> Callable[[], None]:
+    """Start ``job(start)`` for each start: on the pool when it has more than one thread (so the
+    caller goes on meanwhile), else here and now.  Returns the function that waits for them all
+    and then raises the first exception a job raised."""
+    if THREADS > 1:
+        pool = _pool()
+        futures = [pool.submit(job, start) for start in starts]
+
+        def finish() -> None:
+            wait(futures)
+            for future in futures:
+                future.result()
+
+        return finish
+    error: BaseException | None = None
+    try:
+        for start in starts:
+            job(start)
+    except Exception as exc:  # raised by finish(), as from the pool
+        error = exc
+
+    def finish_here() -> None:
+        if error is not None:
+            raise error
+
+    return finish_here
+
+
+def side_by_side(job: Callable[[int], None], starts: Sequence[int]) -> None:
+    """``job(start)`` for each start, on the pool's threads when there are several (one runs in
+    this thread); the first exception a job raises is raised here, after the others ended."""
+    if len(starts) > 1:
+        start(job, starts)()
+    elif starts:
+        job(starts[0])
