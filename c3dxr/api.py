@@ -7,7 +7,7 @@ from collections.abc import Iterable
 from typing import TYPE_CHECKING, Any
 
 from .error import ErrorPolicy
-from .file import C3DFile, encode_file, write_file
+from .file import C3DFile, ScaleMisfit, encode_file, write_file
 from .mapping import dataset_from_file
 from .mapping.encode import records_from_dataset
 
@@ -56,8 +56,11 @@ def to_c3d(
     """Write a Dataset of the design.md §1 shape as a C3D file.
 
     ``processor`` ("intel", "dec" or "mips") and ``storage`` ("float" or "integer") default to
-    the ones the data came from (``c3d_processor`` / ``c3d_storage``), else Intel float.  The
-    records are built and checked first; the data section is then encoded piece by piece into
+    the ones the data came from (``c3d_processor`` / ``c3d_storage``), else Intel float.
+    Integer storage keeps the Dataset's scales (POINT:SCALE, ``channel_scale`` and
+    ``channel_offset``) where its values fit them: it tries them first, and if a value does not
+    fit, writes again with scales chosen from the values' ranges.  The records are built and
+    checked first; the data section is then encoded piece by piece into
     a temporary file beside ``path``, which is flushed to the disk (``os.fsync``) and renamed
     over ``path``, so a failure at any point leaves ``path`` as it was.  An existing file is
     replaced only with ``overwrite=True``.  ``fsync=False`` skips the flush, which is most of
@@ -65,5 +68,9 @@ def to_c3d(
     crash of the machine soon after may then leave ``path`` empty or incomplete.  A Dataset
     that cannot become C3D raises :class:`~c3dxr.C3DError`.
     """
-    chunks = encode_file(records_from_dataset(ds, processor=processor, storage=storage))
-    write_file(path, chunks, overwrite=overwrite, fsync=fsync)
+    try:  # the Dataset's own integer scales, unchecked: a round trip's values fit them
+        records = records_from_dataset(ds, processor=processor, storage=storage, fit_scales=False)
+        write_file(path, encode_file(records), overwrite=overwrite, fsync=fsync)
+    except ScaleMisfit:  # a value they cannot store: scales fitted to the values' ranges
+        records = records_from_dataset(ds, processor=processor, storage=storage)
+        write_file(path, encode_file(records), overwrite=overwrite, fsync=fsync)

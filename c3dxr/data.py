@@ -30,6 +30,10 @@ except ImportError:  # built without a C compiler
 _POINT_RANGE_ERROR = "coordinates exceed the int16 range at this POINT:SCALE"
 
 
+class StoredRangeError(ValueError):
+    """Values that integer words cannot hold at the scales given."""
+
+
 @dataclass(frozen=True)
 class FrameLayout:
     """Shape of one frame: what the structured dtype is built from."""
@@ -167,9 +171,9 @@ def _analog_range(layout: FrameLayout) -> tuple[int, int]:
     return (0, 65535) if layout.unsigned_analogs else (-32768, 32767)
 
 
-def _analog_range_error(layout: FrameLayout) -> ValueError:
+def _analog_range_error(layout: FrameLayout) -> StoredRangeError:
     low, high = _analog_range(layout)
-    return ValueError(f"analog samples exceed the range {low}..{high} at these ANALOG:SCALE/OFFSET")
+    return StoredRangeError(f"analog samples exceed the range {low}..{high} at these ANALOG:SCALE/OFFSET")
 
 
 def _records(raw: np.ndarray) -> np.ndarray:
@@ -320,7 +324,7 @@ def encode_points(data: PointData, layout: FrameLayout, scale: float, out: np.nd
     if codec is not None and decoded_form and scalable and out.ndim == 3 and not layout.vax:
         kind = codec.KIND_IEEE if layout.is_float else codec.KIND_INT16
         if not codec.encode_points(xyz, residuals, masks, kind, _swap(layout), float(magnitude), out):
-            raise ValueError(_POINT_RANGE_ERROR)
+            raise StoredRangeError(_POINT_RANGE_ERROR)
         return out
     valid = _all_finite(xyz)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # few, small temporaries
@@ -346,7 +350,7 @@ def encode_points(data: PointData, layout: FrameLayout, scale: float, out: np.nd
             stored = np.rint(xyz / magnitude)
         stored[~valid] = 0
         if stored.size and (stored.min() < -32768 or stored.max() > 32767):
-            raise ValueError(_POINT_RANGE_ERROR)
+            raise StoredRangeError(_POINT_RANGE_ERROR)
         np.copyto(out[..., :3], stored, casting="unsafe")
         out[..., 3] = word
     out[..., :3][~valid] = 0

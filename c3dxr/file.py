@@ -15,13 +15,14 @@ import contextlib
 import mmap
 import os
 import secrets
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .data import FrameLayout, PointData, encode_analogs, encode_points
+from . import workers
+from .data import FrameLayout, PointData, StoredRangeError, encode_analogs, encode_points
 from .error import C3DError, ErrorPolicy, check_policy, report
 from .header import BLOCK, HEADER_KEY, Header, decode_header, encode_header
 from .parameter import CHAR, FLOAT, INT, MAX_BLOCKS, Parameter, ParameterSection, decode_parameters, encode_parameters
@@ -552,6 +553,11 @@ class FileRecords:
     analog_offset: np.ndarray
     gen_scale: float
     rotations: np.ndarray | None = None  # stored ROTATION words (frame, subsample, segment, 17)
+    scales_fitted: bool = True  # the integer scales were checked against the values' ranges
+
+
+class ScaleMisfit(C3DError):
+    """A value that the integer scales of records not fitted to the values cannot store."""
 
 
 def encode_file(records: FileRecords) -> Iterator[bytes | memoryview]:
@@ -561,9 +567,10 @@ def encode_file(records: FileRecords) -> Iterator[bytes | memoryview]:
     The parameter section goes at block 2 and the data right after it; header word 9 and
     POINT:DATA_START (when the section has it) both point there.  A ROTATION section follows
     the data, on a block of its own, with ROTATION:DATA_START pointing at it.  The data pieces
-    (about ENCODE_BYTES each) are views of one buffer that the next piece overwrites: write
-    each before asking for the next.  A C3DError (data that the storage cannot hold) can come
-    from any piece.
+    (about ENCODE_BYTES each) are views of two buffers that later pieces overwrite, each piece
+    encoded while the one before it is written: write each before asking for the next.  A
+    C3DError (data that the storage cannot hold) can come from any piece: a
+    :class:`ScaleMisfit` when the records' scales were not fitted to the values.
     """
     proc, section = records.processor, records.parameters
     data_start = 2 + len(encode_parameters(section, proc)) // BLOCK
@@ -584,34 +591,69 @@ def encode_file(records: FileRecords) -> Iterator[bytes | memoryview]:
     header.parameter_block, header.data_start = 2, data_start
     yield encode_header(header, proc)
     yield parameters
-    step = max(1, ENCODE_BYTES // max(dtype.itemsize, 1))
-    frames = np.zeros(min(step, frame_count) if data_size else 0, dtype=dtype)  # the reused buffer
-    for start in range(0, frame_count if data_size else 0, step):
-        stop = min(start + step, frame_count)
-        piece = frames[: stop - start]
-        points = records.points
-        try:
-            encode_points(
-                PointData(points.points[start:stop], points.residuals[start:stop], points.camera_masks[start:stop]),
-                records.layout,
-                records.scale,
-                out=piece["points"],
-            )
-            encode_analogs(
-                records.analogs[start:stop],
-                records.layout,
-                records.analog_scale,
-                records.analog_offset,
-                records.gen_scale,
-                out=piece["analogs"],
-            )
-        except ValueError as exc:
-            raise C3DError(f"data section: {exc}") from exc
-        yield piece.view(np.uint8).data
+    yield from _data_pieces(records)
     yield bytes(-data_size % BLOCK)  # the last block zero-padded
     if records.rotations is not None:
         rotations = records.rotations.tobytes()
         yield rotations + bytes(-len(rotations) % BLOCK)
+
+
+def _data_pieces(records: FileRecords) -> Iterator[memoryview]:
+    """The data section in pieces of about ENCODE_BYTES, each encoded on the worker threads
+    (into the other of two buffers) while the one before it is being written."""
+    layout, points = records.layout, records.points
+    frame_count = len(points.points) if layout.frame_bytes else 0
+    step = max(1, ENCODE_BYTES // max(layout.frame_bytes, 1))
+    starts = range(0, frame_count, step)
+    buffers = [np.zeros(min(step, frame_count), dtype=layout.dtype) for _ in starts[:2]]
+
+    def encode(start: int, stop: int, piece: np.ndarray) -> None:
+        """Frames ``start:stop`` into ``piece``."""
+        there = slice(start, stop)
+        encode_points(
+            PointData(points.points[there], points.residuals[there], points.camera_masks[there]),
+            layout,
+            records.scale,
+            out=piece["points"],
+        )
+        encode_analogs(
+            records.analogs[there],
+            layout,
+            records.analog_scale,
+            records.analog_offset,
+            records.gen_scale,
+            out=piece["analogs"],
+        )
+
+    def begin(k: int) -> tuple[np.ndarray, Callable[[], None]]:
+        """Start encoding piece ``k``: its buffer, and the function that waits for it."""
+        start, stop = starts[k], min(starts[k] + step, frame_count)
+        piece = buffers[k % 2][: stop - start]
+        part = -(-(stop - start) // workers.THREADS)  # frames each thread encodes
+
+        def job(at: int) -> None:
+            encode(start + at, min(start + at + part, stop), piece[at : at + part])
+
+        return piece, workers.start(job, range(0, stop - start, part))
+
+    following, k = (begin(0) if starts else None), 0
+    try:
+        while following is not None:
+            (piece, finish), following = following, None
+            try:
+                finish()
+            except StoredRangeError as exc:
+                raise (C3DError if records.scales_fitted else ScaleMisfit)(f"data section: {exc}") from exc
+            except ValueError as exc:
+                raise C3DError(f"data section: {exc}") from exc
+            k += 1
+            if k < len(starts):
+                following = begin(k)  # into the other buffer, while this piece is written
+            yield piece.view(np.uint8).data
+    finally:  # a write that stopped early: no encoding goes on after it
+        if following is not None:
+            with contextlib.suppress(Exception):
+                following[1]()
 
 
 def _point(group: str, name: str, section: ParameterSection, block: int) -> bool:

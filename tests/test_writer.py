@@ -326,6 +326,34 @@ def test_failure_in_a_later_piece_leaves_the_target_untouched(tmp_path, monkeypa
     assert os.listdir(tmp_path) == ["out.c3d"]
 
 
+def test_values_past_the_datasets_scales_are_written_at_fitted_scales(tmp_path) -> None:
+    """to_c3d tries a Dataset's own integer scales without checking the values' ranges first.
+    Where a point or an analog sample exceeds them, the encoding raises ScaleMisfit and the
+    file is written at scales fitted to the values: the same bytes as records built with the
+    ranges checked, and the values read back within half a step of the new scales."""
+    from c3dxr.file import ScaleMisfit, encode_file
+    from c3dxr.mapping.encode import records_from_dataset
+
+    ds = _open(corpus_path(_row("c3d.org/sample01/Eb015pi.c3d"))).load()
+    for grown in (
+        ds.assign(points=ds.points * 1000),  # beyond the int16 range at this POINT:SCALE
+        ds.assign(analogs=ds.analogs.where(ds.channel != ds.channel[2], ds.analogs * 1e4)),
+    ):
+        unchecked = records_from_dataset(grown, storage="integer", fit_scales=False)
+        with pytest.raises(ScaleMisfit, match="exceed"):
+            b"".join(encode_file(unchecked))
+        target = tmp_path / "grown.c3d"
+        c3dxr.to_c3d(grown, target, storage="integer", overwrite=True)
+        fitted = records_from_dataset(grown, storage="integer")
+        assert target.read_bytes() == b"".join(encode_file(fitted))
+        back = _open(target).load()
+        step = abs(float(back.attrs["POINT:SCALE"]))
+        np.testing.assert_allclose(back.points, grown.points, atol=step / 2 * 1.001, rtol=1e-6)
+        steps = np.abs(back.channel_scale.values * float(back.attrs.get("ANALOG:GEN_SCALE", 1.0)))
+        np.testing.assert_array_less(np.abs(back.analogs - grown.analogs).max(("frame", "subsample")), steps)
+    assert not list(tmp_path.glob(".*.part"))
+
+
 def test_layout_attribute_must_be_c3dxr_json(tmp_path) -> None:
     ds = _open(corpus_path(_row("c3d.org/sample01/Eb015pi.c3d"))).assign_attrs(c3d_parameters="{not json")
     with pytest.raises(c3dxr.C3DError, match="c3d_parameters"):

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -138,8 +138,9 @@ def _labels(ds: xr.Dataset, dim: str, stored: str) -> list[str]:
 class _Encoder:
     """Builds the records of one Dataset."""
 
-    def __init__(self, ds: xr.Dataset, processor: str | None, storage: str | None) -> None:
+    def __init__(self, ds: xr.Dataset, processor: str | None, storage: str | None, fit_scales: bool) -> None:
         self.ds = ds
+        self.fit_scales = fit_scales
         name = processor or str(ds.attrs.get("c3d_processor", "intel"))
         if name not in PROCESSORS:
             raise C3DError(f"processor must be one of {tuple(PROCESSORS)}, not {name!r}")
@@ -190,7 +191,8 @@ class _Encoder:
         """POINT:SCALE: the Dataset's when it suits the storage, else max|value| / 32000."""
         stored = self.ds.attrs.get("POINT:SCALE", self.header_fields.get("scale"))
         magnitude = abs(float(stored)) if stored is not None and np.isfinite(stored) else 0.0
-        if magnitude == 0 or not self.is_float:  # float storage keeps any positive scale
+        # float storage keeps any positive scale; integer storage too, unless fitting the scales
+        if magnitude == 0 or not self.is_float and self.fit_scales:
             largest = float(_largest(points.points))
             fits = magnitude > 0 and round(largest / magnitude) <= 32767
             if magnitude == 0 or not fits:
@@ -202,10 +204,11 @@ class _Encoder:
         n = self.n_channels
         scale = self._channel_numbers("channel_scale", 1.0)
         offset = self._channel_numbers("channel_offset", 0.0)
-        if self.is_float or n == 0:
+        factor = (scale * gen_scale).astype(np.float32).astype(np.float64)
+        usable = bool(np.isfinite(factor).all() and (factor != 0).all() and np.isfinite(offset).all())
+        if self.is_float or n == 0 or usable and not self.fit_scales:
             return scale, offset
         low, high = (0, 65535) if unsigned else (-32768, 32767)
-        factor = (scale * gen_scale).astype(np.float32).astype(np.float64)
         # the stored range per channel follows from the value range: (v / factor + offset) is monotonic
         least, most = (
             _column_reduce(reduce, values.reshape(-1, n)).astype(np.float64) for reduce in (np.fmin, np.fmax)
@@ -565,6 +568,14 @@ def _pending(parts: list[Parameter]) -> bool:
     return any(isinstance(p, _Pending) for p in parts)
 
 
-def records_from_dataset(ds: xr.Dataset, *, processor: str | None = None, storage: str | None = None) -> FileRecords:
-    """The records that write ``ds`` as a C3D file (raises :class:`C3DError` when it cannot)."""
-    return _Encoder(ds, processor, storage).encode()
+def records_from_dataset(
+    ds: xr.Dataset, *, processor: str | None = None, storage: str | None = None, fit_scales: bool = True
+) -> FileRecords:
+    """The records that write ``ds`` as a C3D file (raises :class:`C3DError` when it cannot).
+
+    Integer storage keeps the Dataset's POINT:SCALE and per-channel scales and offsets where
+    its values fit them, and chooses new ones where they do not: that takes passes over the
+    values for their ranges.  ``fit_scales=False`` keeps the Dataset's usable scales without
+    those passes; :func:`~c3dxr.file.encode_file` then raises
+    :class:`~c3dxr.file.ScaleMisfit` at a value they cannot store."""
+    return replace(_Encoder(ds, processor, storage, fit_scales).encode(), scales_fitted=fit_scales)
