@@ -286,11 +286,14 @@ def test_fsync_false_skips_only_the_flush(tmp_path, monkeypatch) -> None:
     assert quick.read_bytes() == durable.read_bytes()
 
 
-def test_data_section_written_in_pieces_is_the_same_file(tmp_path, monkeypatch) -> None:
-    """The data section is encoded a piece at a time into one reused buffer: pieces of a few
-    frames give the same bytes as one piece for the whole section."""
-    from c3dxr import file
+@pytest.mark.parametrize("threads", [1, 2])
+def test_data_section_written_in_pieces_is_the_same_file(threads, tmp_path, monkeypatch) -> None:
+    """The data section is encoded a piece at a time into two reused buffers (on threads, the
+    next piece while the last is written): pieces of a few frames give the same bytes as one
+    piece for the whole section."""
+    from c3dxr import file, workers
 
+    monkeypatch.setattr(workers, "THREADS", threads)
     ds = _open(corpus_path(_row("c3d.org/sample01/Eb015pi.c3d")))
     whole, pieces = tmp_path / "whole.c3d", tmp_path / "pieces.c3d"
     monkeypatch.setattr(file, "ENCODE_BYTES", 1 << 40)
@@ -302,7 +305,8 @@ def test_data_section_written_in_pieces_is_the_same_file(tmp_path, monkeypatch) 
 
 def test_failure_in_a_later_piece_leaves_the_target_untouched(tmp_path, monkeypatch) -> None:
     """A piece of the data section that cannot be encoded fails the write after the first
-    pieces went to the temporary file: the target stays as it was and the temporary file goes."""
+    pieces went to the temporary file: the target stays as it was and the temporary file goes
+    (and no piece after it was started)."""
     from c3dxr import file
 
     ds = _open(corpus_path(_row("c3d.org/sample01/Eb015pi.c3d")))
