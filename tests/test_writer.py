@@ -172,6 +172,26 @@ def test_from_scratch_is_read_by_the_peers(tmp_path) -> None:
     np.testing.assert_allclose(ez["data"]["analogs"][0].T.reshape(30, 5, 2), analogs, rtol=1e-6)
 
 
+def test_from_scratch_analogs_in_integer_storage_get_fitted_scales(tmp_path) -> None:
+    """A Dataset without channel_scale holds its analogs in physical units: integer storage
+    gives each channel the scale that spreads its largest magnitude over 32000 steps (not a
+    step of 1, which would round volts to whole numbers), so a sample reads back within half
+    a step of it."""
+    rng = np.random.default_rng(1)
+    analogs = (rng.normal(0, 1, (50, 4, 3)) * [[0.002, 1.5, 40.0]]).astype(np.float32)  # mV, V, N
+    ds = xr.Dataset(
+        {"analogs": (("frame", "subsample", "channel"), analogs)},
+        coords={"channel": ["EMG", "SYNC", "FZ"]},
+        attrs={"POINT:RATE": 100.0},
+    )
+    c3dxr.to_c3d(ds, tmp_path / "new.c3d", storage="integer")
+    back = c3dxr.open_dataset(tmp_path / "new.c3d", errors="raise").load()
+    largest = np.abs(analogs).max(axis=(0, 1))
+    np.testing.assert_allclose(back.channel_scale.values, largest / 32000, rtol=1e-6)
+    error = np.abs(back.analogs.values - analogs).max(axis=(0, 1))
+    assert (error <= back.channel_scale.values / 2 * 1.001).all(), error
+
+
 def _zeros(n_frames: int, n_points: int, n_channels: int) -> xr.Dataset:
     return xr.Dataset(
         {

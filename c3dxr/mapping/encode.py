@@ -200,12 +200,15 @@ class _Encoder:
         return -magnitude if self.is_float else magnitude
 
     def analog_scaling(self, values: np.ndarray, gen_scale: float, unsigned: bool) -> tuple[np.ndarray, np.ndarray]:
-        """Per-channel SCALE and OFFSET: the Dataset's where the samples fit the storage."""
+        """Per-channel SCALE and OFFSET: the Dataset's where the samples fit the storage.  A
+        Dataset without ``channel_scale`` (built from scratch, values in physical units) gets
+        scales fitted to its values in integer storage, not steps of 1."""
         n = self.n_channels
+        given = "channel_scale" in self.ds.coords
         scale = self._channel_numbers("channel_scale", 1.0)
         offset = self._channel_numbers("channel_offset", 0.0)
         factor = (scale * gen_scale).astype(np.float32).astype(np.float64)
-        usable = bool(np.isfinite(factor).all() and (factor != 0).all() and np.isfinite(offset).all())
+        usable = given and bool(np.isfinite(factor).all() and (factor != 0).all() and np.isfinite(offset).all())
         if self.is_float or n == 0 or usable and not self.fit_scales:
             return scale, offset
         low, high = (0, 65535) if unsigned else (-32768, 32767)
@@ -220,7 +223,7 @@ class _Encoder:
         fits = np.isfinite(ends).all(axis=0) & (ends.min(axis=0) >= low) & (ends.max(axis=0) <= high)
         fits = np.where(zero, (least == 0) & (most == 0), fits) | empty
         largest = np.maximum(np.abs(least), np.abs(most))
-        refit = ~fits
+        refit = ~fits if given else np.ones(n, dtype=bool)
         offset[refit] = 32768.0 if unsigned else 0.0
         scale[refit] = np.where(largest[refit] > 0, largest[refit] / INT16_FIT, 1.0) / gen_scale
         return scale, offset
