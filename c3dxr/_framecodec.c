@@ -16,9 +16,11 @@
  * is big-endian, as VAX words are read as little-endian 32-bit integers).  Outputs are
  * C-contiguous and written in full.  The GIL is released during the loops.
  *
- * Points take two passes: point_words reduces each record's fourth word to the int16
- * ``mask << 8 | residual byte`` (-1 for an invalid point), which residuals, camera masks and
- * coordinates are then made from; data.py keeps the words of recent blocks for that.
+ * Points: point_coordinates works out X, Y, Z and, in the same pass, each record's packed word,
+ * the int16 ``mask << 8 | residual byte`` (-1 for an invalid point); residuals and camera masks
+ * are then made from the words, which lazy.py keeps for the block (point_words makes them
+ * alone).  Native-order records go four points at a time with SSE2 (x86-64), in both
+ * directions; 16-bit analog samples encode eight at a time.
  */
 
 #define PY_SSIZE_T_CLEAN
