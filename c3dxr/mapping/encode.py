@@ -204,7 +204,7 @@ class _Encoder:
         Dataset without ``channel_scale`` (built from scratch, values in physical units) gets
         scales fitted to its values in integer storage, not steps of 1."""
         n = self.n_channels
-        given = "channel_scale" in self.ds.coords
+        given = self._has_channel_numbers("channel_scale")
         scale = self._channel_numbers("channel_scale", 1.0)
         offset = self._channel_numbers("channel_offset", 0.0)
         factor = (scale * gen_scale).astype(np.float32).astype(np.float64)
@@ -228,8 +228,11 @@ class _Encoder:
         scale[refit] = np.where(largest[refit] > 0, largest[refit] / INT16_FIT, 1.0) / gen_scale
         return scale, offset
 
+    def _has_channel_numbers(self, name: str) -> bool:
+        return name in self.ds.coords and self.ds[name].dims == ("channel",)
+
     def _channel_numbers(self, name: str, fill: float) -> np.ndarray:
-        if name in self.ds.coords and self.ds[name].dims == ("channel",):
+        if self._has_channel_numbers(name):
             return np.asarray(self.ds[name].values, dtype=np.float64).copy()
         return np.full(self.n_channels, fill)
 
