@@ -120,8 +120,8 @@ def _layout(ds: xr.Dataset) -> dict[str, Any]:
 
 
 def _strings(ds: xr.Dataset, name: str, dim: str, fill: str = "") -> list[str]:
-    if name in ds.coords and ds[name].dims == (dim,):
-        return [str(v) for v in ds[name].values]
+    if name in ds.coords and ds.variables[name].dims == (dim,):  # the Variable: no DataArray built
+        return [str(v) for v in ds.variables[name].values]
     return [fill] * ds.sizes.get(dim, 0)
 
 
@@ -229,11 +229,11 @@ class _Encoder:
         return scale, offset
 
     def _has_channel_numbers(self, name: str) -> bool:
-        return name in self.ds.coords and self.ds[name].dims == ("channel",)
+        return name in self.ds.coords and self.ds.variables[name].dims == ("channel",)
 
     def _channel_numbers(self, name: str, fill: float) -> np.ndarray:
         if self._has_channel_numbers(name):
-            return np.asarray(self.ds[name].values, dtype=np.float64).copy()
+            return np.asarray(self.ds.variables[name].values, dtype=np.float64).copy()
         return np.full(self.n_channels, fill)
 
     # -- parameters -----------------------------------------------------------------------
