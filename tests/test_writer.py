@@ -374,7 +374,10 @@ def test_values_past_the_datasets_scales_are_written_at_fitted_scales(tmp_path) 
         step = abs(float(back.attrs["POINT:SCALE"]))
         np.testing.assert_allclose(back.points, grown.points, atol=step / 2 * 1.001, rtol=1e-6)
         steps = np.abs(back.channel_scale.values * float(back.attrs.get("ANALOG:GEN_SCALE", 1.0)))
-        np.testing.assert_array_less(np.abs(back.analogs - grown.analogs).max(("frame", "subsample")), steps)
+        error = np.abs(back.analogs - grown.analogs).max(("frame", "subsample"))
+        np.testing.assert_array_less(
+            error, steps / 2 * 1.001 + 1e-6 * np.abs(grown.analogs).max(("frame", "subsample"))
+        )
     assert not list(tmp_path.glob(".*.part"))
 
 
