@@ -175,9 +175,9 @@ def write_long(path: Path, layout: Layout) -> None:
     the frame count beyond that, and they are set to the whole file's before encoding them.
     """
     import c3dxr
-    from c3dxr.data import PointData
-    from c3dxr.file import encode_file
-    from c3dxr.mapping.encode import records_from_dataset
+    from c3dxr._model.encode import records_from_dataset
+    from c3dxr._records.frames import PointData
+    from c3dxr._records.writer import encode_file
 
     if layout.frames <= PIECE_FRAMES:
         c3dxr.to_c3d(trial(layout, seed=1), path, storage="float", overwrite=True)

@@ -1,18 +1,72 @@
-"""c3dxr: C3D motion-capture files as labelled xarray Datasets."""
+"""c3dxr: C3D motion-capture files as labelled xarray Datasets.
+
+The public surface is this package's top level (:func:`open_dataset`, :func:`to_c3d`,
+:func:`open_trials`, the errors), the ``ds.c3d`` accessor, the xarray backend and the
+command line; the analysis modules are :mod:`c3dxr.analysis`.  Everything but the errors
+and the accessor is imported on first use (PEP 562), so that ``import c3dxr.backend``, which
+xarray does for every installed engine, stays light.  The layers are described in
+``docs/internals.md``.
+"""
 
 from __future__ import annotations
 
+import importlib
 from importlib.metadata import PackageNotFoundError, version
+from typing import TYPE_CHECKING, Any
 
 from . import accessor as _accessor  # noqa: F401  (registers ds.c3d)
-from . import event, gap, platform, resample, table  # noqa: F401  (c3dxr.table.from_dataframe, …)
-from .api import open_dataset, to_c3d
 from .error import C3DError, C3DWarning
-from .trial import open_trials
+
+if TYPE_CHECKING:
+    from .analysis import event, forceplate, gap, resample, table
+    from .api import open_dataset, to_c3d
+    from .trial import open_trials
 
 try:
     __version__ = version("c3dxr")
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0+unknown"
 
-__all__ = ["C3DError", "C3DWarning", "__version__", "open_dataset", "open_trials", "to_c3d"]
+# name -> (module, attribute or None for the module itself)
+_LAZY = {
+    "open_dataset": ("c3dxr.api", "open_dataset"),
+    "to_c3d": ("c3dxr.api", "to_c3d"),
+    "open_trials": ("c3dxr.trial", "open_trials"),
+    "event": ("c3dxr.analysis.event", None),
+    "forceplate": ("c3dxr.analysis.forceplate", None),
+    "platform": ("c3dxr.analysis.forceplate", None),  # the module's name before 0.2 (it shadowed the stdlib's)
+    "gap": ("c3dxr.analysis.gap", None),
+    "resample": ("c3dxr.analysis.resample", None),
+    "table": ("c3dxr.analysis.table", None),
+}
+
+
+def __getattr__(name: str) -> Any:
+    try:
+        module, attribute = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'c3dxr' has no attribute {name!r}") from None
+    value = importlib.import_module(module)
+    if attribute is not None:
+        value = getattr(value, attribute)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})
+
+
+__all__ = [
+    "C3DError",
+    "C3DWarning",
+    "__version__",
+    "event",
+    "forceplate",
+    "gap",
+    "open_dataset",
+    "open_trials",
+    "resample",
+    "table",
+    "to_c3d",
+]

@@ -9,8 +9,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from ._model.attributes import LAYOUT_ATTR
 from .error import C3DError
-from .mapping.attributes import LAYOUT_ATTR
 
 
 @xr.register_dataset_accessor("c3d")
@@ -50,20 +50,20 @@ class C3DAccessor:
     def analogs_at_point_rate(self, how: Any = "mean", **kwargs: Any) -> xr.DataArray:
         """Analog data at the point rate, (frame, channel): see :func:`c3dxr.resample.analogs_at_point_rate`
         (``how="mean" | "first" | …`` or a function; ``antialias=True`` low-pass filters first)."""
-        from .resample import analogs_at_point_rate
+        from .analysis.resample import analogs_at_point_rate
 
         return analogs_at_point_rate(self._ds, how, **kwargs)
 
     def points_at_analog_rate(self, **kwargs: Any) -> xr.DataArray:
         """Points interpolated onto the analog sample times: see :func:`c3dxr.resample.points_at_analog_rate`."""
-        from .resample import points_at_analog_rate
+        from .analysis.resample import points_at_analog_rate
 
         return points_at_analog_rate(self._ds, **kwargs)
 
     def flat_analogs(self, variable: str = "analogs") -> xr.DataArray:
         """Analog data as one (sample, channel) series with ``sample_time``; back with
         :func:`c3dxr.resample.frame_analogs`."""
-        from .resample import flat_analogs
+        from .analysis.resample import flat_analogs
 
         return flat_analogs(self._ds, variable)
 
@@ -72,7 +72,7 @@ class C3DAccessor:
     def to_dataframe(self, variable: str = "points", *, form: str = "wide") -> Any:
         """A variable as a pandas DataFrame indexed by time, ``form="wide"`` or ``"long"``; back
         with :func:`c3dxr.table.from_dataframe`."""
-        from .table import to_dataframe
+        from .analysis.table import to_dataframe
 
         return to_dataframe(self._ds, variable, form=form)
 
@@ -80,37 +80,37 @@ class C3DAccessor:
 
     def events(self) -> Any:
         """The events as a DataFrame: label, context, time, frame, in_data."""
-        from .event import events
+        from .analysis.event import events
 
         return events(self._ds)
 
     def between(self, start: float | str, end: float | str, **kwargs: Any) -> xr.Dataset:
         """The frames from one event (a time or a label, ``context=``) to another."""
-        from .event import between
+        from .analysis.event import between
 
         return between(self._ds, start, end, **kwargs)
 
     def around(self, at: float | str, **kwargs: Any) -> xr.Dataset:
         """The frames from ``before`` seconds before an event to ``after`` seconds after it."""
-        from .event import around
+        from .analysis.event import around
 
         return around(self._ds, at, **kwargs)
 
     def gait_cycles(self, **kwargs: Any) -> Any:
         """Foot strike to next foot strike of each side, as a DataFrame (``context=`` for one side)."""
-        from .event import gait_cycles
+        from .analysis.event import gait_cycles
 
         return gait_cycles(self._ds, **kwargs)
 
     def normalize(self, start: float | str, end: float | str, **kwargs: Any) -> xr.Dataset:
         """The data from ``start`` to ``end`` on 0–100 % (``samples=101``), by linear interpolation."""
-        from .event import normalize
+        from .analysis.event import normalize
 
         return normalize(self._ds, start, end, **kwargs)
 
     def cycles(self, **kwargs: Any) -> xr.Dataset:
         """Every gait cycle time-normalised and stacked along ``cycle``."""
-        from .event import cycles
+        from .analysis.event import cycles
 
         return cycles(self._ds, **kwargs)
 
@@ -118,13 +118,13 @@ class C3DAccessor:
 
     def gaps(self, **kwargs: Any) -> Any:
         """The missing segments of each point as a DataFrame: point, start_frame, end_frame, length, …"""
-        from .gap import gaps
+        from .analysis.gap import gaps
 
         return gaps(self._ds, **kwargs)
 
     def valid_fraction(self) -> xr.DataArray:
         """(point) the fraction of frames in which each point is present."""
-        from .gap import valid_fraction
+        from .analysis.gap import valid_fraction
 
         return valid_fraction(self._ds)
 
@@ -134,7 +134,7 @@ class C3DAccessor:
         """Force, moment, centre of pressure and free moment of each force plate in the lab frame,
         (frame, subsample, platform, axis): see :func:`c3dxr.platform.forces` (``threshold=``,
         ``baseline=``, ``cop_correction=``, ``errors=``)."""
-        from .platform import forces
+        from .analysis.forceplate import forces
 
         return forces(self._ds, **kwargs)
 

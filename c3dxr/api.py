@@ -6,10 +6,11 @@ import os
 from collections.abc import Iterable
 from typing import TYPE_CHECKING, Any
 
+from ._model.decode import dataset_from_file
+from ._model.encode import records_from_dataset
+from ._records.reader import C3DFile
+from ._records.writer import ScaleMisfit, encode_file, write_file
 from .error import ErrorPolicy
-from .file import C3DFile, ScaleMisfit, encode_file, write_file
-from .mapping import dataset_from_file
-from .mapping.encode import records_from_dataset
 
 if TYPE_CHECKING:
     import xarray as xr

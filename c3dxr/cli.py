@@ -25,12 +25,12 @@ import numpy as np
 import xarray as xr
 
 from . import __version__
+from ._records.parameter import CHAR, TYPE_NAMES, Group, Parameter
+from ._records.reader import C3DFile
+from .analysis.resample import analog_rate, point_rate
+from .analysis.table import to_dataframe
 from .api import open_dataset, to_c3d
 from .error import C3DError, C3DWarning
-from .file import C3DFile
-from .parameter import CHAR, TYPE_NAMES, Group, Parameter
-from .resample import analog_rate, point_rate
-from .table import to_dataframe
 
 FORMATS = ("nc", "zarr", "csv", "parquet", "c3d")
 LARGE_FILE = 64 << 20  # bytes from which a single conversion reports its progress

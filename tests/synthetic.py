@@ -15,10 +15,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from c3dxr.data import FrameLayout, PointData, encode_analogs, encode_points
-from c3dxr.header import BLOCK, Header, decode_header, encode_header
-from c3dxr.parameter import BYTE, CHAR, FLOAT, INT, Group, Parameter, ParameterSection, encode_parameters
-from c3dxr.processor import PROCESSORS, Processor
+from c3dxr._records.frames import FrameLayout, PointData, encode_analogs, encode_points
+from c3dxr._records.header import BLOCK, Header, decode_header, encode_header
+from c3dxr._records.parameter import BYTE, CHAR, FLOAT, INT, Group, Parameter, ParameterSection, encode_parameters
+from c3dxr._records.processor import PROCESSORS, Processor
 
 SPLIT = 255  # entries per LABELS / LABELS2 / … piece (guide §7.1)
 
@@ -186,7 +186,7 @@ def _set(section: ParameterSection, key: str, value: object) -> None:
 
 
 def patch_header(data: bytes, processor: str = "intel", **fields: object) -> bytes:
-    """The same file with some header fields (names of :class:`c3dxr.header.Header`) changed."""
+    """The same file with some header fields (names of :class:`c3dxr._records.header.Header`) changed."""
     proc = PROCESSORS[processor]
     header = replace(decode_header(data[:BLOCK], proc), **fields)
     return encode_header(header, proc) + data[BLOCK:]

@@ -16,8 +16,8 @@ import xarray as xr
 
 import c3dxr
 from c3dxr import cli
+from c3dxr._records.reader import C3DFile
 from c3dxr.cli import main
-from c3dxr.file import C3DFile
 
 from .conftest import corpus_params, corpus_path, corpus_rows
 

@@ -18,9 +18,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from c3dxr.data import FrameLayout, PointData, decode_analogs, decode_points, encode_analogs, encode_points
-from c3dxr.header import BLOCK, EVENT_SLOTS, Header, decode_header, encode_header
-from c3dxr.parameter import (
+from c3dxr._records.frames import FrameLayout, PointData, decode_analogs, decode_points, encode_analogs, encode_points
+from c3dxr._records.header import BLOCK, EVENT_SLOTS, Header, decode_header, encode_header
+from c3dxr._records.parameter import (
     BYTE,
     CHAR,
     FLOAT,
@@ -31,7 +31,7 @@ from c3dxr.parameter import (
     decode_parameters,
     encode_parameters,
 )
-from c3dxr.processor import DEC, PROCESSORS, float_to_vax, vax_to_float
+from c3dxr._records.processor import DEC, PROCESSORS, float_to_vax, vax_to_float
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 ALL = list(PROCESSORS.values())

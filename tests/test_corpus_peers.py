@@ -38,7 +38,7 @@ pytest.importorskip("c3d")
 pytest.importorskip("ezc3d")
 
 import c3dxr  # noqa: E402
-from c3dxr.file import C3DFile  # noqa: E402
+from c3dxr._records.reader import C3DFile  # noqa: E402
 
 from .conftest import corpus_params, corpus_path, corpus_rows  # noqa: E402
 from .peers import Decoded, decode_pyc3d, run_ezc3d  # noqa: E402

@@ -12,10 +12,10 @@ import pytest
 import xarray as xr
 
 import c3dxr
+from c3dxr._model.attributes import LAYOUT_ATTR
+from c3dxr._records.parameter import CHAR, Group
+from c3dxr._records.reader import C3DFile
 from c3dxr.backend import C3DBackendEntrypoint
-from c3dxr.file import C3DFile
-from c3dxr.mapping import LAYOUT_ATTR
-from c3dxr.parameter import CHAR, Group
 
 from .conftest import corpus_params, corpus_path, corpus_rows
 

@@ -1,4 +1,4 @@
-"""The compiled frame codec (c3dxr/_framecodec.c) gives, bit for bit, what data.py's numpy code
+"""The compiled frame codec (c3dxr/_records/_framecodec.c) gives, bit for bit, what data.py's numpy code
 gives: on every corpus file's frames, and on generated words of every processor type and
 storage, with the values that take the edge branches (non-finite coordinates, residual words
 of -0.5, 32767.5, 65535, 2**31 and beyond, VAX reserved operands and tiny exponents, hostile
@@ -18,8 +18,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from c3dxr import data
-from c3dxr.data import (
+from c3dxr._records import frames as data
+from c3dxr._records.frames import (
     FrameLayout,
     camera_masks_from_words,
     decode_analogs,
@@ -27,8 +27,8 @@ from c3dxr.data import (
     point_words,
     residuals_from_words,
 )
-from c3dxr.file import C3DFile
-from c3dxr.processor import PROCESSORS
+from c3dxr._records.processor import PROCESSORS
+from c3dxr._records.reader import C3DFile
 
 from .conftest import corpus_params, corpus_path
 
@@ -221,7 +221,7 @@ def test_generated_analogs_decode_alike(case):
 @needs_codec
 def test_codec_refuses_mismatched_buffers():
     """Wrong output sizes and kinds are a ValueError from the codec, never a write out of bounds."""
-    from c3dxr import _framecodec as codec
+    from c3dxr._records import _framecodec as codec
 
     records = np.zeros((3, 5, 4), np.float32)
     with pytest.raises(ValueError, match="words"):
@@ -273,7 +273,7 @@ def test_numpy_fallback_loads_the_same_dataset(processor, storage, tmp_path, mon
 def encode_both(monkeypatch, points, layout, scale, analogs=None, analog_args=None):
     """encode_points / encode_analogs with the codec and with numpy: the same bytes, or the same
     ValueError message, for each."""
-    from c3dxr.data import encode_analogs, encode_points
+    from c3dxr._records.frames import encode_analogs, encode_points
 
     def run():
         """Each field's bytes, or its ValueError message: a misfit of one leaves the other checked."""
@@ -299,7 +299,7 @@ def encode_both(monkeypatch, points, layout, scale, analogs=None, analog_args=No
 
 @st.composite
 def encode_case(draw):
-    from c3dxr.data import PointData
+    from c3dxr._records.frames import PointData
 
     processor = draw(st.sampled_from(list(PROCESSORS.values())))
     is_float = draw(st.booleans())
@@ -349,7 +349,7 @@ MISFITTING_ENDS = [-32768.6, -32769.0, 32767.5, 32768.0]
 def test_analog_range_ends_encode_alike(processor, unsigned, monkeypatch):
     """Each end value in each position of a 19-channel row (the codec's eight-sample loop twice,
     then three left over): the same words, or the same refusal."""
-    from c3dxr.data import PointData
+    from c3dxr._records.frames import PointData
 
     layout = FrameLayout(PROCESSORS[processor], False, 0, 2, 19, unsigned_analogs=unsigned)
     offset = np.full(19, 32768.0 if unsigned else 0.0)  # stored = value + offset
@@ -367,7 +367,7 @@ def test_analog_range_ends_encode_alike(processor, unsigned, monkeypatch):
 def test_coordinate_range_ends_encode_alike(processor, monkeypatch):
     """Each end value as each coordinate of 7 points (the codec's four-point loop, then three
     left over), in a valid point and in one made invalid by a NaN coordinate."""
-    from c3dxr.data import PointData
+    from c3dxr._records.frames import PointData
 
     layout = FrameLayout(PROCESSORS[processor], False, 7, 1, 0)
     for value in FITTING_ENDS + MISFITTING_ENDS:
@@ -386,7 +386,7 @@ def test_coordinate_range_ends_encode_alike(processor, monkeypatch):
 def test_corpus_datasets_encode_alike(row, monkeypatch):
     """A corpus file's decoded Dataset encodes to the same frames, in its own storage and in the
     other one (integer storage at the scale the writer would choose)."""
-    from c3dxr.data import PointData
+    from c3dxr._records.frames import PointData
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -27,8 +27,8 @@ import pytest
 import xarray as xr
 
 import c3dxr
-from c3dxr.file import C3DFile
-from c3dxr.parameter import CHAR
+from c3dxr._records.parameter import CHAR
+from c3dxr._records.reader import C3DFile
 
 from .conftest import CORPUS, corpus_rows
 from .peers import decode_pyc3d

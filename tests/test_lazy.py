@@ -11,8 +11,8 @@ import pytest
 import xarray as xr
 
 import c3dxr
-from c3dxr.file import C3DFile
-from c3dxr.lazy import CHUNK_BYTES, FrameSource
+from c3dxr._model.lazy import CHUNK_BYTES, FrameSource
+from c3dxr._records.reader import C3DFile
 
 from .conftest import corpus_path, corpus_rows
 
@@ -160,7 +160,8 @@ def test_reads_in_many_blocks_on_threads_equal_one_block(row, monkeypatch) -> No
     """Blocks of a few frames, decoded side by side on the decoding threads (every selection
     form: whole, strided, a point, a channel range), give what one block for the whole read
     gives."""
-    from c3dxr import lazy, workers
+    from c3dxr._model import lazy
+    from c3dxr._records import threads
 
     monkeypatch.setattr(lazy, "BLOCK_BYTES", 1 << 40)
     whole = _open(row).load()
@@ -168,7 +169,7 @@ def test_reads_in_many_blocks_on_threads_equal_one_block(row, monkeypatch) -> No
         warnings.simplefilter("ignore", c3dxr.C3DWarning)
         frame_bytes = C3DFile.open(corpus_path(row)).data.layout.frame_bytes
     monkeypatch.setattr(lazy, "BLOCK_BYTES", 3 * frame_bytes)
-    monkeypatch.setattr(workers, "THREADS", 2)
+    monkeypatch.setattr(threads, "THREADS", 2)
     ds = _open(row)
     xr.testing.assert_identical(ds.load(), whole)
     n = ds.sizes["frame"]
@@ -183,7 +184,7 @@ def test_reads_in_many_blocks_on_threads_equal_one_block(row, monkeypatch) -> No
 
 
 def _load_in_child(path: str, block_bytes: int, queue) -> None:
-    from c3dxr import lazy
+    from c3dxr._model import lazy
 
     lazy.BLOCK_BYTES = block_bytes
     with c3dxr.open_dataset(path) as ds:
@@ -195,7 +196,8 @@ def test_forked_child_decodes_on_threads_of_its_own(monkeypatch) -> None:
     (the parent's do not exist in the child: reusing their pool would wait forever)."""
     import multiprocessing
 
-    from c3dxr import lazy, workers
+    from c3dxr._model import lazy
+    from c3dxr._records import threads
 
     rows = [r for r in corpus_rows() if r["file"] == "c3d.org/sample01/Eb015pi.c3d"]
     if not rows:
@@ -205,9 +207,9 @@ def test_forked_child_decodes_on_threads_of_its_own(monkeypatch) -> None:
     path = str(corpus_path(rows[0]))
     block_bytes = 3 * C3DFile.open(path).data.layout.frame_bytes * 2
     monkeypatch.setattr(lazy, "BLOCK_BYTES", block_bytes)
-    monkeypatch.setattr(workers, "THREADS", 2)
+    monkeypatch.setattr(threads, "THREADS", 2)
     expected = float(np.nansum(_open(rows[0]).points.values))  # the parent's pool now exists
-    assert workers._POOL is not None
+    assert threads._POOL is not None
     context = multiprocessing.get_context("fork")
     queue = context.Queue()
     child = context.Process(target=_load_in_child, args=(path, block_bytes, queue))
@@ -227,7 +229,7 @@ def test_variables_decoded_side_by_side_work_out_the_words_once(row, monkeypatch
     import threading
     import time
 
-    from c3dxr import lazy
+    from c3dxr._model import lazy
 
     calls = []
     original = lazy.point_words

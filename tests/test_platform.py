@@ -1,4 +1,4 @@
-"""Force platforms (c3dxr.platform): known answers on synthetic plates, and ezc3d on the corpus.
+"""Force platforms (c3dxr.analysis.forceplate): known answers on synthetic plates, and ezc3d on the corpus.
 
 Synthetic: a point force applied at a known point of the surface of a plate of each type 1-4
 (one Dataset holding all four, signals derived from the wrench by hand, CHANNEL shuffled, a
@@ -44,7 +44,7 @@ import pytest
 import xarray as xr
 
 import c3dxr
-from c3dxr import platform
+from c3dxr.analysis import forceplate
 
 from .conftest import CORPUS, corpus_params, corpus_path, corpus_rows
 from .platform_peer import PeerPlatforms, run_ezc3d_platforms
@@ -140,7 +140,7 @@ def synthetic(kinds: tuple[int, ...] = (1, 2, 3, 4), tilt: float = 0.0, n_frames
         columns.append(signals(kind, point, force, tz, cal))
         at = centre + np.concatenate([point, np.zeros((n, 1))], axis=1) @ rot.T
         lab_force, free = force @ rot.T, tz[:, None] * rot[:, 2]
-        unloaded = (np.abs(force[:, 2]) < platform.DEFAULT_THRESHOLD)[:, None]
+        unloaded = (np.abs(force[:, 2]) < forceplate.DEFAULT_THRESHOLD)[:, None]
         expected["force"].append(lab_force)
         expected["cop"].append(np.where(unloaded, np.nan, at))
         expected["moment"].append(np.cross(at - centre, lab_force) + free)
@@ -156,7 +156,7 @@ def _dataset(
 ) -> xr.Dataset:
     """Channels: an EMG channel first, then each plate's signals in reverse order, each with a
     baseline offset (type 1's COP signals excepted); ZERO = [1, 2], the unloaded frames."""
-    rows = max(platform.SIGNALS[k] for k in kinds)
+    rows = max(forceplate.SIGNALS[k] for k in kinds)
     channel_table = np.zeros((rows, len(kinds)), np.int64)
     data = [np.zeros(n_frames * n_sub)]
     for p, (kind, block) in enumerate(zip(kinds, columns, strict=True)):
@@ -197,7 +197,7 @@ def assert_matches(result: xr.Dataset, expected: Synthetic, rtol: float = 1e-9) 
 @pytest.mark.parametrize("tilt", [0.0, 12.0])
 def test_point_force_on_each_type(tilt: float) -> None:
     expected = synthetic(tilt=tilt)
-    result = platform.forces(expected.ds)
+    result = forceplate.forces(expected.ds)
     assert result["platform"].values.tolist() == [1, 2, 3, 4]
     assert result["type"].values.tolist() == [1, 2, 3, 4]
     assert result["force"].dims == ("frame", "subsample", "platform", "axis")
@@ -217,11 +217,11 @@ def test_accessor_and_a_written_file(tmp_path: Path) -> None:
 
 def test_baseline_and_threshold() -> None:
     expected = synthetic()
-    raw = platform.forces(expected.ds, baseline=False)
+    raw = forceplate.forces(expected.ds, baseline=False)
     offset = raw["force"] - expected.force
     assert float(abs(offset).max()) > 0.1  # the offsets are there without the baseline
     np.testing.assert_allclose(offset.std(("frame", "subsample")), 0, atol=1e-9)  # and constant
-    every = platform.forces(expected.ds, threshold=0.0)
+    every = forceplate.forces(expected.ds, threshold=0.0)
     cop = every["centre_of_pressure"].values
     assert np.isnan(cop[:2]).all() and np.isfinite(cop[2:]).all()  # only the zero-force frames
     assert np.isnan(expected.cop[2, -1]).all() and np.isfinite(cop[2, -1]).all()  # 5 N: shown at 0
@@ -235,9 +235,9 @@ def test_zero_ranges(zero: list[int], frames: tuple[int, int] | None) -> None:
     ds.attrs["FORCE_PLATFORM:ZERO"] = np.array(zero, np.int16)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        assert platform.baseline_frames(ds) == frames
+        assert forceplate.baseline_frames(ds) == frames
     assert bool(caught) == (zero[1] > ds.sizes["frame"])  # a range past the data is reported
-    result = platform.forces(ds, errors="ignore")
+    result = forceplate.forces(ds, errors="ignore")
     assert result.attrs["baseline_frames"].tolist() == (list(frames) if frames else [])
 
 
@@ -246,7 +246,7 @@ def test_kistler_cop_correction_in_millimetres() -> None:
     poly = np.zeros(12)
     poly[2], poly[5], poly[11] = 1e-6, 0.01, -0.02  # P3x (mm^-2), P6x, P6y
     expected = synthetic(kinds=(3,))
-    plain = platform.forces(expected.ds)["centre_of_pressure"].sel(platform=1).values
+    plain = forceplate.forces(expected.ds)["centre_of_pressure"].sel(platform=1).values
     centre = expected.ds.c3d.platforms()["centre"].sel(platform=1).values
     rot = rotation(0.0)
     x, y = ((plain - centre) @ rot)[..., 0], ((plain - centre) @ rot)[..., 1]
@@ -255,12 +255,12 @@ def test_kistler_cop_correction_in_millimetres() -> None:
         ds.attrs |= {"FORCE_PLATFORM:FPCOPPOLY": poly, "POINT:UNITS": units}
         ds.attrs["FORCE_PLATFORM:CORNERS"] = ds.attrs["FORCE_PLATFORM:CORNERS"] / mm
         ds.attrs["FORCE_PLATFORM:ORIGIN"] = ds.attrs["FORCE_PLATFORM:ORIGIN"] / mm
-        corrected = platform.forces(ds)["centre_of_pressure"].sel(platform=1).values * mm
+        corrected = forceplate.forces(ds)["centre_of_pressure"].sel(platform=1).values * mm
         plate_xy = (corrected - centre) @ rot
         np.testing.assert_allclose(plate_xy[..., 0], x - (1e-6 * x**3 + 0.01 * x), rtol=1e-9)
         np.testing.assert_allclose(plate_xy[..., 1], y + 0.02 * y, rtol=1e-9)
         assert np.allclose(
-            platform.forces(ds, cop_correction=False)["centre_of_pressure"].values * mm,
+            forceplate.forces(ds, cop_correction=False)["centre_of_pressure"].values * mm,
             plain[:, :, None],
             equal_nan=True,
         )
@@ -270,14 +270,14 @@ def test_unsupported_types_are_left_out() -> None:
     ds = synthetic().ds
     ds.attrs["FORCE_PLATFORM:TYPE"] = np.array([1, 5, 3, 21], np.int16)
     with pytest.warns(c3dxr.C3DWarning) as caught:
-        result = platform.forces(ds)
+        result = forceplate.forces(ds)
     assert [str(w.message).split(";")[0] for w in caught] == [
         "FORCE_PLATFORM:TYPE of plate 2 is 5",
         "FORCE_PLATFORM:TYPE of plate 4 is 21",
     ]
     assert result["platform"].values.tolist() == [1, 3]  # the plates keep their numbers
     with pytest.raises(c3dxr.C3DError, match="only types 1-4"):
-        platform.forces(ds, errors="raise")
+        forceplate.forces(ds, errors="raise")
 
 
 def test_missing_cal_matrix_is_identity() -> None:
@@ -285,7 +285,7 @@ def test_missing_cal_matrix_is_identity() -> None:
     ds = expected.ds.copy()
     ds.attrs["FORCE_PLATFORM:CAL_MATRIX"] = np.zeros(0)
     with pytest.warns(c3dxr.C3DWarning, match="identity used"):
-        result = platform.forces(ds)
+        result = forceplate.forces(ds)
     raw = expected.ds["analogs"].values[..., expected.ds.attrs["FORCE_PLATFORM:CHANNEL"][:3] - 1]
     raw = raw - raw[:2].mean(axis=(0, 1))  # the baseline over ZERO = [1, 2]
     np.testing.assert_allclose(
@@ -301,16 +301,16 @@ def test_parameters_that_cannot_be_used() -> None:
         ds.attrs["FORCE_PLATFORM:CHANNEL"] == 2, 99, ds.attrs["FORCE_PLATFORM:CHANNEL"]
     )
     with pytest.raises(c3dxr.C3DError, match="names channels \\[99\\]"):
-        platform.forces(bad)
+        forceplate.forces(bad)
     short = ds.copy()
     short.attrs["FORCE_PLATFORM:CORNERS"] = ds.attrs["FORCE_PLATFORM:CORNERS"][:40]
     with pytest.raises(c3dxr.C3DError, match="CORNERS holds 40 values"):
-        platform.forces(short)
+        forceplate.forces(short)
     none = ds.copy()
     none.attrs = {k: v for k, v in ds.attrs.items() if not k.startswith("FORCE_PLATFORM")}
-    assert platform.forces(none).sizes["platform"] == 0
+    assert forceplate.forces(none).sizes["platform"] == 0
     with pytest.raises(c3dxr.C3DError, match="analogs"):
-        platform.forces(ds.drop_vars("analogs"))
+        forceplate.forces(ds.drop_vars("analogs"))
 
 
 # -- corpus against ezc3d -------------------------------------------------------------------
@@ -407,7 +407,7 @@ def ezc3d_platforms(tmp_path_factory: pytest.TempPathFactory) -> dict[Path, Peer
 
 def mine(ds: xr.Dataset) -> xr.Dataset:
     """c3dxr with ezc3d's settings: no baseline, no threshold."""
-    return platform.forces(ds, threshold=0.0, baseline=False, errors="ignore")
+    return forceplate.forces(ds, threshold=0.0, baseline=False, errors="ignore")
 
 
 def on_peer_analogs(ds: xr.Dataset, peer: PeerPlatforms) -> xr.Dataset:
@@ -449,7 +449,7 @@ def disagreements(result: xr.Dataset, peer: PeerPlatforms, rtol: float) -> dict[
         return {"samples": f"{_flat(result, 'force').shape} vs {theirs['force'].shape}"}
     force = _flat(result, "force")
     normal = np.abs(np.einsum("pas,pa->ps", force, result["rotation"].values[:, :, 2]))
-    loaded = normal > np.maximum(LOADED * normal.max(axis=1, keepdims=True), platform.DEFAULT_THRESHOLD)
+    loaded = normal > np.maximum(LOADED * normal.max(axis=1, keepdims=True), forceplate.DEFAULT_THRESHOLD)
     half_diagonal = np.linalg.norm(result["corners"].values - result["centre"].values[:, None], axis=-1).max(axis=1)
     peak = {name: np.nanmax(np.linalg.norm(theirs[name], axis=1), axis=1) for name in ("force", "moment")}
     scale = {
@@ -478,7 +478,7 @@ def test_file_agrees_with_ezc3d(row: dict[str, str], ezc3d_platforms: dict[Path,
     result = mine(ds)
     used = int(np.ravel(ds.attrs["FORCE_PLATFORM:USED"])[0])
     kinds = np.ravel(ds.attrs["FORCE_PLATFORM:TYPE"])[:used].tolist()
-    assert result["type"].values.tolist() == [k for k in kinds if k in platform.SIGNALS]  # others left out
+    assert result["type"].values.tolist() == [k for k in kinds if k in forceplate.SIGNALS]  # others left out
     if outcome.fails:
         assert isinstance(peer, str), "ezc3d now computes the file: update OUTCOMES"
         assert outcome.fails in peer, f"ezc3d fails otherwise than OUTCOMES says: {peer}"
@@ -535,8 +535,8 @@ def test_baseline_zeroes_the_zero_frames(row: dict[str, str]) -> None:
     ds = c3dxr.open_dataset(corpus_path(row), errors="ignore")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        result = platform.forces(ds, threshold=0.0)
-        first_last = platform.baseline_frames(ds)
+        result = forceplate.forces(ds, threshold=0.0)
+        first_last = forceplate.baseline_frames(ds)
     if first_last is None:
         for name, values in mine(ds).data_vars.items():
             np.testing.assert_array_equal(result[name].values, values.values)
@@ -575,7 +575,7 @@ def _cop_to_markers(ds: xr.Dataset) -> np.ndarray:
     """Per plate: the median over loaded frames of the floor-plane distance from the COP to the
     nearest marker."""
     markers = ds["points"].values  # (frame, point, axis)
-    result = platform.forces(ds, threshold=100.0, baseline=False).mean("subsample")
+    result = forceplate.forces(ds, threshold=100.0, baseline=False).mean("subsample")
     out = []
     for p in result["platform"].values:
         cop = result["centre_of_pressure"].sel(platform=p).values

@@ -17,9 +17,9 @@ import pytest
 import xarray as xr
 
 import c3dxr
-from c3dxr.file import C3DFile
-from c3dxr.header import BLOCK, encode_header
-from c3dxr.parameter import FLOAT, INT, Group, Parameter, ParameterSection, encode_parameters
+from c3dxr._records.header import BLOCK, encode_header
+from c3dxr._records.parameter import FLOAT, INT, Group, Parameter, ParameterSection, encode_parameters
+from c3dxr._records.reader import C3DFile
 
 from .conftest import CORPUS
 

@@ -7,7 +7,7 @@ import pytest
 import xarray as xr
 
 import c3dxr
-from c3dxr.file import C3DFile
+from c3dxr._records.reader import C3DFile
 
 from .conftest import CORPUS
 

@@ -13,7 +13,7 @@ import pytest
 import xarray as xr
 
 import c3dxr
-from c3dxr.file import C3DFile
+from c3dxr._records.reader import C3DFile
 
 from .conftest import corpus_params, corpus_path, corpus_rows
 
@@ -311,14 +311,15 @@ def test_data_section_written_in_pieces_is_the_same_file(threads, tmp_path, monk
     """The data section is encoded a piece at a time into two reused buffers (on threads, the
     next piece while the last is written): pieces of a few frames give the same bytes as one
     piece for the whole section."""
-    from c3dxr import file, workers
+    from c3dxr._records import threads as pool
+    from c3dxr._records import writer
 
-    monkeypatch.setattr(workers, "THREADS", threads)
+    monkeypatch.setattr(pool, "THREADS", threads)
     ds = _open(corpus_path(_row("c3d.org/sample01/Eb015pi.c3d")))
     whole, pieces = tmp_path / "whole.c3d", tmp_path / "pieces.c3d"
-    monkeypatch.setattr(file, "ENCODE_BYTES", 1 << 40)
+    monkeypatch.setattr(writer, "ENCODE_BYTES", 1 << 40)
     c3dxr.to_c3d(ds, whole, storage="integer")
-    monkeypatch.setattr(file, "ENCODE_BYTES", 3 * file.C3DFile.open(whole).data.layout.frame_bytes + 1)
+    monkeypatch.setattr(writer, "ENCODE_BYTES", 3 * C3DFile.open(whole).data.layout.frame_bytes + 1)
     c3dxr.to_c3d(ds, pieces, storage="integer")
     assert pieces.read_bytes() == whole.read_bytes()
 
@@ -327,14 +328,14 @@ def test_failure_in_a_later_piece_leaves_the_target_untouched(tmp_path, monkeypa
     """A piece of the data section that cannot be encoded fails the write after the first
     pieces went to the temporary file: the target stays as it was and the temporary file goes
     (and no piece after it was started)."""
-    from c3dxr import file
+    from c3dxr._records import writer
 
     ds = _open(corpus_path(_row("c3d.org/sample01/Eb015pi.c3d")))
     target = tmp_path / "out.c3d"
     target.write_bytes(b"precious")
-    monkeypatch.setattr(file, "ENCODE_BYTES", 1)  # a piece per frame
+    monkeypatch.setattr(writer, "ENCODE_BYTES", 1)  # a piece per frame
     calls = []
-    encode = file.encode_analogs
+    encode = writer.encode_analogs
 
     def fail_third(*args, **kwargs):
         calls.append(1)
@@ -342,7 +343,7 @@ def test_failure_in_a_later_piece_leaves_the_target_untouched(tmp_path, monkeypa
             raise ValueError("analog samples exceed the range")
         return encode(*args, **kwargs)
 
-    monkeypatch.setattr(file, "encode_analogs", fail_third)
+    monkeypatch.setattr(writer, "encode_analogs", fail_third)
     with pytest.raises(c3dxr.C3DError, match="data section: analog samples exceed"):
         c3dxr.to_c3d(ds, target, overwrite=True)
     assert len(calls) == 3
@@ -355,8 +356,8 @@ def test_values_past_the_datasets_scales_are_written_at_fitted_scales(tmp_path) 
     Where a point or an analog sample exceeds them, the encoding raises ScaleMisfit and the
     file is written at scales fitted to the values: the same bytes as records built with the
     ranges checked, and the values read back within half a step of the new scales."""
-    from c3dxr.file import ScaleMisfit, encode_file
-    from c3dxr.mapping.encode import records_from_dataset
+    from c3dxr._model.encode import records_from_dataset
+    from c3dxr._records.writer import ScaleMisfit, encode_file
 
     ds = _open(corpus_path(_row("c3d.org/sample01/Eb015pi.c3d"))).load()
     for grown in (

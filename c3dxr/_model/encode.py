@@ -18,12 +18,13 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ..data import FrameLayout, PointData
+from .._records.frames import FrameLayout, PointData
+from .._records.header import EVENT_SLOTS, LABEL_KEY, Header
+from .._records.parameter import CHAR, FLOAT, INT, Group, Parameter, ParameterSection
+from .._records.processor import PROCESSORS
+from .._records.rotation import encode_rotations
+from .._records.writer import FileRecords
 from ..error import C3DError
-from ..file import FileRecords, encode_rotations
-from ..header import EVENT_SLOTS, LABEL_KEY, Header
-from ..parameter import CHAR, FLOAT, INT, Group, Parameter, ParameterSection
-from ..processor import PROCESSORS
 from .attributes import (
     HEADER_ATTR,
     LAYOUT_ATTR,

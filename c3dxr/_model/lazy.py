@@ -21,16 +21,16 @@ import numpy as np
 from xarray.backends import BackendArray
 from xarray.core import indexing
 
-from . import workers
-from .data import (
+from .._records import threads
+from .._records.frames import (
     camera_masks_from_words,
     decode_analogs,
     decode_coordinates,
     point_words,
     residuals_from_words,
 )
-from .error import C3DError
-from .file import DataDescription
+from .._records.reader import DataDescription
+from ..error import C3DError
 
 BLOCK_BYTES = 8 << 20  # stored bytes being decoded at a time, over all threads: bounds a read's temporaries
 CHUNK_BYTES = 64 << 20  # stored bytes per natural dask chunk
@@ -158,7 +158,7 @@ class FrameSource:
 
     def block_frames(self) -> int:
         """Frames per decoded block: BLOCK_BYTES of stored data shared by the decoding threads."""
-        return max(1, BLOCK_BYTES // workers.THREADS // max(self.data.layout.frame_bytes, 1))
+        return max(1, BLOCK_BYTES // threads.THREADS // max(self.data.layout.frame_bytes, 1))
 
 
 class FrameArray(BackendArray):
@@ -192,7 +192,7 @@ class FrameArray(BackendArray):
             del raw
             self.source.release(low, high)
 
-        workers.side_by_side(block, range(0, len(selected), step))
+        threads.side_by_side(block, range(0, len(selected), step))
         return out[0] if np.ndim(frames) == 0 else out
 
     def _decode(

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .error import C3DError, ErrorPolicy, report
+from ..error import C3DError, ErrorPolicy, report
 from .header import BLOCK
 from .processor import Processor
 

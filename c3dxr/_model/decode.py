@@ -18,12 +18,12 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from .._records.header import EVENT_SLOTS
+from .._records.parameter import CHAR, Group, decode_text
+from .._records.reader import C3DFile
 from ..error import report
-from ..file import C3DFile
-from ..header import EVENT_SLOTS
-from ..lazy import FrameSource, lazy_variable
-from ..parameter import CHAR, Group, decode_text
 from .attributes import HEADER_ATTR, LAYOUT_ATTR, POINT_TYPES, UNSIGNED_PARAMETERS, attribute_value, unique_labels
+from .lazy import FrameSource, lazy_variable
 
 
 def _fit(values: list[Any], count: int, fill: Any) -> list[Any]:

@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from .._records.parameter import BYTE, CHAR, FLOAT, INT, TYPE_NAMES, Parameter
 from ..error import C3DError
-from ..parameter import BYTE, CHAR, FLOAT, INT, TYPE_NAMES, Parameter
 
 LAYOUT_ATTR = "c3d_parameters"
 HEADER_ATTR = "c3d_header"

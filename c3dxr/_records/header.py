@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .error import C3DError
+from ..error import C3DError
 from .processor import Processor
 
 BLOCK = 512

@@ -56,7 +56,7 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from .error import C3DError, ErrorPolicy, check_policy, report
+from ..error import C3DError, ErrorPolicy, check_policy, report
 
 GROUP = "FORCE_PLATFORM"
 SIGNALS = {1: 6, 2: 6, 3: 8, 4: 6}  # supported TYPE -> rows of CHANNEL it reads

@@ -1,12 +1,14 @@
-"""A C3D file as records: header, parameters and a resolved description of its data section.
+"""Record layer: a C3D file as records (header, parameters, a resolved description of its data).
 
-:class:`C3DFile` opens a file (lazy.py maps it again for the data).  It locates the sections, decodes the
-header and parameters, and resolves what the data section holds (processor, storage, counts,
-rates, first frame, frame count, analog scaling) with the cross-checks and repairs of the
-format guide (§6.5, §6.6, §7.1.1, §8).  Every repair goes through the ``errors=`` policy.
-Stored frames are views of a read-only memory map (:meth:`C3DFile.raw_frames`).  The writing
-half, run backwards from the same tables, is at the end: :class:`FileRecords`, :func:`encode_file`
-and the atomic :func:`write_file`.
+:class:`C3DFile` opens a file (the model layer maps it again for the data).  It locates the
+sections, decodes the header and parameters, and resolves what the data section holds
+(processor, storage, counts, rates, first frame, frame count, analog scaling) with the
+cross-checks and repairs of the format notes (docs/format.md §6.5, §6.6, §7.1.1, §8).  Every
+repair goes through the ``errors=`` policy.  Stored frames are views of a read-only memory map
+(:meth:`C3DFile.raw_frames`).  Writing, the same tables run backwards, is in :mod:`.writer`;
+the ROTATION section in :mod:`.rotation`.
+
+Imports: numpy and the other record modules only (never xarray).
 """
 
 from __future__ import annotations
@@ -14,21 +16,18 @@ from __future__ import annotations
 import contextlib
 import mmap
 import os
-import secrets
-from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from . import workers
-from .data import FrameLayout, PointData, StoredRangeError, encode_analogs, encode_points
-from .error import C3DError, ErrorPolicy, check_policy, report
-from .header import BLOCK, HEADER_KEY, Header, decode_header, encode_header
-from .parameter import CHAR, FLOAT, INT, MAX_BLOCKS, Parameter, ParameterSection, decode_parameters, encode_parameters
+from ..error import C3DError, ErrorPolicy, check_policy, report
+from .frames import FrameLayout
+from .header import BLOCK, HEADER_KEY, Header, decode_header
+from .parameter import CHAR, FLOAT, INT, MAX_BLOCKS, Parameter, ParameterSection, decode_parameters
 from .processor import BY_CODE, Processor
+from .rotation import RotationDescription
 
-ENCODE_BYTES = 4 << 20  # data-section bytes encoded at a time while writing (one buffer, reused)
 LONG_FRAMES_MARK = 65535  # POINT:FRAMES value meaning "see LONG_FRAMES or TRIAL"
 
 
@@ -55,39 +54,6 @@ class DataDescription:
         if dtype.itemsize == 0:
             return np.zeros(stop - start, dtype=dtype)
         return np.frombuffer(buffer, dtype=dtype, count=stop - start, offset=self.data_offset + start * dtype.itemsize)
-
-
-@dataclass
-class RotationDescription:
-    """The ROTATION data section (C-Motion, guide §7.7): per frame, ``subsamples`` x ``segments``
-    records of 17 floats, a 4x4 local-to-lab transform stored column-major and a reliability."""
-
-    processor: Processor
-    offset: int  # file byte offset of the section
-    frame_count: int
-    subsamples: int
-    segments: int
-
-    @property
-    def dtype(self) -> np.dtype:
-        return np.dtype((self.processor.float_word, (self.subsamples, self.segments, 17)))
-
-    def decode(self, buffer: bytes | mmap.mmap) -> tuple[np.ndarray, np.ndarray]:
-        """(transforms (frame, subsample, segment, row, column), reliability (frame, subsample, segment))."""
-        raw = np.frombuffer(buffer, dtype=self.dtype, count=self.frame_count, offset=self.offset)
-        values = self.processor.decode_float(raw)
-        shape = values.shape[:-1]
-        matrices = values[..., :16].reshape(*shape, 4, 4).swapaxes(-1, -2)  # column-major in the file
-        return np.ascontiguousarray(matrices), values[..., 16].copy()
-
-
-def encode_rotations(matrices: np.ndarray, reliability: np.ndarray, processor: Processor) -> np.ndarray:
-    """The stored float words of a ROTATION section: the inverse of RotationDescription.decode."""
-    shape = matrices.shape[:-2]
-    values = np.empty((*shape, 17), dtype=np.float64)
-    values[..., :16] = np.asarray(matrices, np.float64).swapaxes(-1, -2).reshape(*shape, 16)
-    values[..., 16] = reliability
-    return processor.encode_float(values)
 
 
 class C3DFile:
@@ -533,160 +499,3 @@ class C3DFile:
     def raw_frames(self, start: int = 0, stop: int | None = None) -> np.ndarray:
         """Structured array of stored frames ``start:stop`` (0-based), without copying."""
         return self.data.frames(self._buffer, start, stop)
-
-
-# -- writing ------------------------------------------------------------------------------
-
-
-@dataclass
-class FileRecords:
-    """Everything a C3D file is written from: the reader's records, run backwards."""
-
-    header: Header
-    parameters: ParameterSection
-    processor: Processor
-    layout: FrameLayout
-    scale: float
-    points: PointData
-    analogs: np.ndarray  # (frame, subsample, channel) in physical units
-    analog_scale: np.ndarray
-    analog_offset: np.ndarray
-    gen_scale: float
-    rotations: np.ndarray | None = None  # stored ROTATION words (frame, subsample, segment, 17)
-    scales_fitted: bool = True  # the integer scales were checked against the values' ranges
-
-
-class ScaleMisfit(C3DError):
-    """A value that the integer scales of records not fitted to the values cannot store."""
-
-
-def encode_file(records: FileRecords) -> Iterator[bytes | memoryview]:
-    """The file's bytes in order: header, parameter section, the data section in pieces, its
-    zero padding to a block, and a ROTATION section when there is one.
-
-    The parameter section goes at block 2 and the data right after it; header word 9 and
-    POINT:DATA_START (when the section has it) both point there.  A ROTATION section follows
-    the data, on a block of its own, with ROTATION:DATA_START pointing at it.  The data pieces
-    (about ENCODE_BYTES each) are views of two buffers that later pieces overwrite, each piece
-    encoded while the one before it is written: write each before asking for the next.  A
-    C3DError (data that the storage cannot hold) can come from any piece: a
-    :class:`ScaleMisfit` when the records' scales were not fitted to the values.
-    """
-    proc, section = records.processor, records.parameters
-    data_start = 2 + len(encode_parameters(section, proc)) // BLOCK
-    _point("POINT", "DATA_START", section, data_start)  # without it, header word 9 alone locates the data
-    dtype = records.layout.dtype
-    frame_count = records.points.points.shape[0]
-    data_size = frame_count * dtype.itemsize
-    if records.rotations is not None:
-        rotation_start = data_start + -(-data_size // BLOCK)
-        if rotation_start > 0xFFFF:
-            raise C3DError(
-                f"the ROTATION section would start at block {rotation_start}, past the 65535 of ROTATION:DATA_START"
-            )
-        if not _point("ROTATION", "DATA_START", section, rotation_start):
-            raise C3DError("the parameter section has no ROTATION:DATA_START to point at the rotations")
-    parameters = encode_parameters(section, proc)
-    header = records.header
-    header.parameter_block, header.data_start = 2, data_start
-    yield encode_header(header, proc)
-    yield parameters
-    yield from _data_pieces(records)
-    yield bytes(-data_size % BLOCK)  # the last block zero-padded
-    if records.rotations is not None:
-        rotations = records.rotations.tobytes()
-        yield rotations + bytes(-len(rotations) % BLOCK)
-
-
-def _data_pieces(records: FileRecords) -> Iterator[memoryview]:
-    """The data section in pieces of about ENCODE_BYTES, each encoded on the worker threads
-    (into the other of two buffers) while the one before it is being written."""
-    layout, points = records.layout, records.points
-    frame_count = len(points.points) if layout.frame_bytes else 0
-    step = max(1, ENCODE_BYTES // max(layout.frame_bytes, 1))
-    starts = range(0, frame_count, step)
-    buffers = [np.zeros(min(step, frame_count), dtype=layout.dtype) for _ in starts[:2]]
-
-    def encode(start: int, stop: int, piece: np.ndarray) -> None:
-        """Frames ``start:stop`` into ``piece``."""
-        there = slice(start, stop)
-        encode_points(
-            PointData(points.points[there], points.residuals[there], points.camera_masks[there]),
-            layout,
-            records.scale,
-            out=piece["points"],
-        )
-        encode_analogs(
-            records.analogs[there],
-            layout,
-            records.analog_scale,
-            records.analog_offset,
-            records.gen_scale,
-            out=piece["analogs"],
-        )
-
-    def begin(k: int) -> tuple[np.ndarray, Callable[[], None]]:
-        """Start encoding piece ``k``: its buffer, and the function that waits for it."""
-        start, stop = starts[k], min(starts[k] + step, frame_count)
-        piece = buffers[k % 2][: stop - start]
-        part = -(-(stop - start) // workers.THREADS)  # frames each thread encodes
-
-        def job(at: int) -> None:
-            encode(start + at, min(start + at + part, stop), piece[at : at + part])
-
-        return piece, workers.start(job, range(0, stop - start, part))
-
-    following, k = (begin(0) if starts else None), 0
-    try:
-        while following is not None:
-            (piece, finish), following = following, None
-            try:
-                finish()
-            except StoredRangeError as exc:
-                raise (C3DError if records.scales_fitted else ScaleMisfit)(f"data section: {exc}") from exc
-            except ValueError as exc:
-                raise C3DError(f"data section: {exc}") from exc
-            k += 1
-            if k < len(starts):
-                following = begin(k)  # into the other buffer, while this piece is written
-            yield piece.view(np.uint8).data
-    finally:  # a write that stopped early: no encoding goes on after it
-        if following is not None:
-            with contextlib.suppress(Exception):
-                following[1]()
-
-
-def _point(group: str, name: str, section: ParameterSection, block: int) -> bool:
-    """Set a block pointer parameter (as uint16 bits), if the section has it."""
-    pointer = section.get(group, name)
-    if pointer is None:
-        return False
-    pointer.type, pointer.value = INT, np.array(block, np.uint16).view(np.int16).reshape(pointer.dims)
-    return True
-
-
-def write_file(
-    path: str | os.PathLike[str], chunks: Iterable[bytes | memoryview], *, overwrite: bool = False, fsync: bool = True
-) -> None:
-    """Write bytes to ``path`` through a temporary file in the same folder and a rename, so a
-    failure (of the writing, or of ``chunks`` as they are produced) leaves no partial file and
-    an existing file is replaced whole or not at all.  ``fsync`` flushes the temporary file to
-    the disk before the rename, so that a crash of the machine cannot leave a partial file."""
-    path = Path(path)
-    if path.exists() and not overwrite:
-        raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
-    temporary = path.parent / f".{path.name}.{secrets.token_hex(6)}.part"
-    # os.open rather than mkstemp: the file gets the usual permissions (0o666 less the umask)
-    fd = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            for chunk in chunks:
-                f.write(chunk)
-            f.flush()
-            if fsync:
-                os.fsync(f.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(temporary)
-        raise

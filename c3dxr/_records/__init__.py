@@ -1,0 +1,9 @@
+"""Record layer: C3D's own structures as numpy records, with no xarray import.
+
+:mod:`.processor` (byte order and float codec per processor type), :mod:`.header`,
+:mod:`.parameter`, :mod:`.frames` (the frame layout and the point / analog codecs, with the
+compiled ``_framecodec``), :mod:`.rotation` (the ROTATION section), :mod:`.reader`
+(:class:`~.reader.C3DFile`), :mod:`.writer` (records back to bytes, written atomically) and
+:mod:`.threads` (the worker pool both directions use).  Modules here import numpy, the
+standard library, :mod:`c3dxr.error` and each other only.
+"""

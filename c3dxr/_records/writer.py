@@ -1,0 +1,181 @@
+"""Record layer: writing a C3D file, the reader's records run backwards.
+
+:class:`FileRecords` holds everything a file is written from; :func:`encode_file` yields its bytes
+in order (the data section encoded piece by piece on the worker threads); :func:`write_file` puts
+them on disk atomically (a temporary file beside the target, then a rename).
+Imports: numpy and the other record modules only (never xarray).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import secrets
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..error import C3DError
+from . import threads
+from .frames import FrameLayout, PointData, StoredRangeError, encode_analogs, encode_points
+from .header import BLOCK, Header, encode_header
+from .parameter import INT, ParameterSection, encode_parameters
+from .processor import Processor
+
+ENCODE_BYTES = 4 << 20  # data-section bytes encoded at a time while writing (one buffer, reused)
+
+
+@dataclass
+class FileRecords:
+    """Everything a C3D file is written from: the reader's records, run backwards."""
+
+    header: Header
+    parameters: ParameterSection
+    processor: Processor
+    layout: FrameLayout
+    scale: float
+    points: PointData
+    analogs: np.ndarray  # (frame, subsample, channel) in physical units
+    analog_scale: np.ndarray
+    analog_offset: np.ndarray
+    gen_scale: float
+    rotations: np.ndarray | None = None  # stored ROTATION words (frame, subsample, segment, 17)
+    scales_fitted: bool = True  # the integer scales were checked against the values' ranges
+
+
+class ScaleMisfit(C3DError):
+    """A value that the integer scales of records not fitted to the values cannot store."""
+
+
+def encode_file(records: FileRecords) -> Iterator[bytes | memoryview]:
+    """The file's bytes in order: header, parameter section, the data section in pieces, its
+    zero padding to a block, and a ROTATION section when there is one.
+
+    The parameter section goes at block 2 and the data right after it; header word 9 and
+    POINT:DATA_START (when the section has it) both point there.  A ROTATION section follows
+    the data, on a block of its own, with ROTATION:DATA_START pointing at it.  The data pieces
+    (about ENCODE_BYTES each) are views of two buffers that later pieces overwrite, each piece
+    encoded while the one before it is written: write each before asking for the next.  A
+    C3DError (data that the storage cannot hold) can come from any piece: a
+    :class:`ScaleMisfit` when the records' scales were not fitted to the values.
+    """
+    proc, section = records.processor, records.parameters
+    data_start = 2 + len(encode_parameters(section, proc)) // BLOCK
+    _point("POINT", "DATA_START", section, data_start)  # without it, header word 9 alone locates the data
+    dtype = records.layout.dtype
+    frame_count = records.points.points.shape[0]
+    data_size = frame_count * dtype.itemsize
+    if records.rotations is not None:
+        rotation_start = data_start + -(-data_size // BLOCK)
+        if rotation_start > 0xFFFF:
+            raise C3DError(
+                f"the ROTATION section would start at block {rotation_start}, past the 65535 of ROTATION:DATA_START"
+            )
+        if not _point("ROTATION", "DATA_START", section, rotation_start):
+            raise C3DError("the parameter section has no ROTATION:DATA_START to point at the rotations")
+    parameters = encode_parameters(section, proc)
+    header = records.header
+    header.parameter_block, header.data_start = 2, data_start
+    yield encode_header(header, proc)
+    yield parameters
+    yield from _data_pieces(records)
+    yield bytes(-data_size % BLOCK)  # the last block zero-padded
+    if records.rotations is not None:
+        rotations = records.rotations.tobytes()
+        yield rotations + bytes(-len(rotations) % BLOCK)
+
+
+def _data_pieces(records: FileRecords) -> Iterator[memoryview]:
+    """The data section in pieces of about ENCODE_BYTES, each encoded on the worker threads
+    (into the other of two buffers) while the one before it is being written."""
+    layout, points = records.layout, records.points
+    frame_count = len(points.points) if layout.frame_bytes else 0
+    step = max(1, ENCODE_BYTES // max(layout.frame_bytes, 1))
+    starts = range(0, frame_count, step)
+    buffers = [np.zeros(min(step, frame_count), dtype=layout.dtype) for _ in starts[:2]]
+
+    def encode(start: int, stop: int, piece: np.ndarray) -> None:
+        """Frames ``start:stop`` into ``piece``."""
+        there = slice(start, stop)
+        encode_points(
+            PointData(points.points[there], points.residuals[there], points.camera_masks[there]),
+            layout,
+            records.scale,
+            out=piece["points"],
+        )
+        encode_analogs(
+            records.analogs[there],
+            layout,
+            records.analog_scale,
+            records.analog_offset,
+            records.gen_scale,
+            out=piece["analogs"],
+        )
+
+    def begin(k: int) -> tuple[np.ndarray, Callable[[], None]]:
+        """Start encoding piece ``k``: its buffer, and the function that waits for it."""
+        start, stop = starts[k], min(starts[k] + step, frame_count)
+        piece = buffers[k % 2][: stop - start]
+        part = -(-(stop - start) // threads.THREADS)  # frames each thread encodes
+
+        def job(at: int) -> None:
+            encode(start + at, min(start + at + part, stop), piece[at : at + part])
+
+        return piece, threads.start(job, range(0, stop - start, part))
+
+    following, k = (begin(0) if starts else None), 0
+    try:
+        while following is not None:
+            (piece, finish), following = following, None
+            try:
+                finish()
+            except StoredRangeError as exc:
+                raise (C3DError if records.scales_fitted else ScaleMisfit)(f"data section: {exc}") from exc
+            except ValueError as exc:
+                raise C3DError(f"data section: {exc}") from exc
+            k += 1
+            if k < len(starts):
+                following = begin(k)  # into the other buffer, while this piece is written
+            yield piece.view(np.uint8).data
+    finally:  # a write that stopped early: no encoding goes on after it
+        if following is not None:
+            with contextlib.suppress(Exception):
+                following[1]()
+
+
+def _point(group: str, name: str, section: ParameterSection, block: int) -> bool:
+    """Set a block pointer parameter (as uint16 bits), if the section has it."""
+    pointer = section.get(group, name)
+    if pointer is None:
+        return False
+    pointer.type, pointer.value = INT, np.array(block, np.uint16).view(np.int16).reshape(pointer.dims)
+    return True
+
+
+def write_file(
+    path: str | os.PathLike[str], chunks: Iterable[bytes | memoryview], *, overwrite: bool = False, fsync: bool = True
+) -> None:
+    """Write bytes to ``path`` through a temporary file in the same folder and a rename, so a
+    failure (of the writing, or of ``chunks`` as they are produced) leaves no partial file and
+    an existing file is replaced whole or not at all.  ``fsync`` flushes the temporary file to
+    the disk before the rename, so that a crash of the machine cannot leave a partial file."""
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
+    temporary = path.parent / f".{path.name}.{secrets.token_hex(6)}.part"
+    # os.open rather than mkstemp: the file gets the usual permissions (0o666 less the umask)
+    fd = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            for chunk in chunks:
+                f.write(chunk)
+            f.flush()
+            if fsync:
+                os.fsync(f.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(temporary)
+        raise

@@ -1,0 +1,7 @@
+"""Analysis on the Dataset: the modules behind the ``ds.c3d`` accessor.
+
+:mod:`.resample` (analog and point rates), :mod:`.table` (pandas tables), :mod:`.event`
+(events and cycles), :mod:`.gap` (missing marker segments), :mod:`.forceplate` (force, moment
+and centre of pressure per plate).  Layer: analysis; imports numpy, pandas, xarray and the
+errors module, never the record or model layers.
+"""
