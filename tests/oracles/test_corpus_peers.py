@@ -1,7 +1,7 @@
 """Corpus oracle: every real file as c3dxr decodes it, against py-c3d and ezc3d (design.md §3).
 
 For each file of ``MANIFEST.tsv`` the Dataset of :func:`c3dxr.open_dataset` is compared with
-each peer (``tests/peers.py``) on eight aspects: frame count and numbers, rates, point and
+each peer (``tests/support/peers.py``) on eight aspects: frame count and numbers, rates, point and
 channel labels, points (xyz and NaN pattern), residuals, camera masks and analogs.
 
 A file not in :data:`OUTCOMES` must be read by both peers and agree with both.  A file in it
@@ -39,9 +39,8 @@ pytest.importorskip("ezc3d")
 
 import c3dxr  # noqa: E402
 from c3dxr._records.reader import C3DFile  # noqa: E402
-
-from .conftest import corpus_params, corpus_path, corpus_rows  # noqa: E402
-from .peers import Decoded, decode_pyc3d, run_ezc3d  # noqa: E402
+from tests.support.corpus import corpus_params, corpus_path, corpus_rows  # noqa: E402
+from tests.support.peers import Decoded, decode_pyc3d, run_ezc3d  # noqa: E402
 
 PYC3D, EZC3D = "py-c3d", "ezc3d"
 PEERS = (PYC3D, EZC3D)

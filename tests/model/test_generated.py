@@ -1,5 +1,5 @@
 """Generated files for what the real corpus lacks (design.md §3), written by the peers' writers
-(py-c3d ``Writer``, ezc3d) and by ``tests/synthetic.py`` (c3dxr's own encoders).
+(py-c3d ``Writer``, ezc3d) and by ``tests/support/synthetic.py`` (c3dxr's own encoders).
 
 (a) more than 65535 frames: POINT:LONG_FRAMES, TRIAL fields, or POINT:FRAMES = 65535 read to
     the end of the file, and the zero padding of the last block is never taken for frames;
@@ -29,10 +29,9 @@ import xarray as xr
 import c3dxr
 from c3dxr._records.parameter import CHAR
 from c3dxr._records.reader import C3DFile
-
-from .conftest import CORPUS, corpus_rows
-from .peers import decode_pyc3d
-from .synthetic import c3d_bytes
+from tests.support.corpus import CORPUS, corpus_rows
+from tests.support.peers import decode_pyc3d
+from tests.support.synthetic import c3d_bytes
 
 LONG = 70010  # frames: more than 65535, and (see below) the last block holds zero padding
 PROCESSORS = ("intel", "dec", "mips")

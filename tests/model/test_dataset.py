@@ -16,8 +16,7 @@ from c3dxr._model.attributes import LAYOUT_ATTR
 from c3dxr._records.parameter import CHAR, Group
 from c3dxr._records.reader import C3DFile
 from c3dxr.backend import C3DBackendEntrypoint
-
-from .conftest import corpus_params, corpus_path, corpus_rows
+from tests.support.corpus import corpus_params, corpus_path, corpus_rows
 
 SAMPLE = "c3d.org/sample01/Eb015pi.c3d"
 # MANIFEST gives POINT:USED; where the header disagrees and the file size fits only the header's

@@ -14,8 +14,7 @@ import xarray as xr
 
 import c3dxr
 from c3dxr._records.reader import C3DFile
-
-from .conftest import corpus_params, corpus_path, corpus_rows
+from tests.support.corpus import corpus_params, corpus_path, corpus_rows
 
 
 def _open(path, errors: str = "ignore") -> xr.Dataset:

@@ -20,8 +20,7 @@ import c3dxr
 from c3dxr._records.header import BLOCK, encode_header
 from c3dxr._records.parameter import FLOAT, INT, Group, Parameter, ParameterSection, encode_parameters
 from c3dxr._records.reader import C3DFile
-
-from .conftest import CORPUS
+from tests.support.corpus import CORPUS
 
 SAMPLE = CORPUS / "c3d.org/sample01/Eb015pi.c3d"
 pytestmark = pytest.mark.skipif(not SAMPLE.is_file(), reason="corpus not available")

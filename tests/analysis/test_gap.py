@@ -12,8 +12,7 @@ import xarray as xr
 
 import c3dxr
 from c3dxr import gap
-
-from .conftest import corpus_params, corpus_rows, open_corpus
+from tests.support.corpus import corpus_params, corpus_rows, open_corpus
 
 FIRST, N = 11, 100  # frames 11..110
 GAPS = {"LASI": [(11, 13), (30, 34), (60, 60), (108, 110)], "RASI": [], "SACR": [(50, 79)]}

@@ -12,8 +12,7 @@ import xarray as xr
 
 import c3dxr
 from c3dxr import resample
-
-from .conftest import corpus_params, corpus_path, corpus_rows
+from tests.support.corpus import corpus_params, corpus_path, corpus_rows
 
 POINT_RATE, SUBSAMPLES = 100.0, 10
 ANALOG_RATE = POINT_RATE * SUBSAMPLES

@@ -1,4 +1,8 @@
-"""Shared test fixtures: the real-file corpus in ../shared/c3d (skipped when absent)."""
+"""The real-file corpus: where it is, its manifest rows, and pytest params over them.
+
+The files are looked for in ``$C3DXR_CORPUS`` or else ``../shared/c3d`` beside the checkout;
+tests over them skip when neither holds the corpus.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CORPUS = Path(os.environ.get("C3DXR_CORPUS", ROOT.parent / "shared" / "c3d"))
 MANIFEST = CORPUS / "MANIFEST.tsv"
 

@@ -8,8 +8,7 @@ import xarray as xr
 
 import c3dxr
 from c3dxr._records.reader import C3DFile
-
-from .conftest import CORPUS
+from tests.support.corpus import CORPUS
 
 SAMPLE = CORPUS / "ezc3d/C3DRotationExample.c3d"  # Theia3D: 21 segments, 340 frames, RATIO 1
 pytestmark = pytest.mark.skipif(not SAMPLE.is_file(), reason="corpus not available")

@@ -27,7 +27,7 @@ Tolerance: RTOL of test_corpus_peers (two float32 roundings); an integer convers
 of its quantisation steps, |POINT:SCALE| for points and residuals and |SCALE x GEN_SCALE| per
 channel (guide §9.9, §9.10), as py-c3d reads them from the converted file.
 
-ezc3d reads and writes corpus files only in the memory-limited workers of tests/peers.py, all in
+ezc3d reads and writes corpus files only in the memory-limited workers of tests/support/peers.py, all in
 one batch (the module fixture); it writes the files built from clean arrays in this process.
 """
 
@@ -51,9 +51,9 @@ import c3d  # noqa: E402
 import ezc3d  # noqa: E402
 
 import c3dxr  # noqa: E402
+from tests.support.corpus import corpus_params, corpus_path, corpus_rows  # noqa: E402
+from tests.support.peers import Decoded, run_ezc3d  # noqa: E402
 
-from .conftest import corpus_params, corpus_path, corpus_rows  # noqa: E402
-from .peers import Decoded, run_ezc3d  # noqa: E402
 from .test_corpus_peers import (  # noqa: E402
     EZC3D,
     OUTCOMES,

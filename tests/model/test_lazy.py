@@ -13,8 +13,7 @@ import xarray as xr
 import c3dxr
 from c3dxr._model.lazy import CHUNK_BYTES, FrameSource
 from c3dxr._records.reader import C3DFile
-
-from .conftest import corpus_path, corpus_rows
+from tests.support.corpus import corpus_path, corpus_rows
 
 # one file per processor x storage, with points and analogs, events, >255 points or channels
 FILES = [

@@ -6,7 +6,7 @@ baseline offset, a flipped ORIGIN) must come back as that force, that point as t
 pressure, and moments (P - centre) x F + T n and P x F + T n.
 
 Corpus: every file whose FORCE_PLATFORM declares plates is computed by c3dxr and by ezc3d's
-force-platform module (``tests/platform_peer.py``, a child process per file), both without
+force-platform module (``tests/support/forceplate_peer.py``, a child process per file), both without
 baseline removal and without a threshold (ezc3d has neither).  Two comparisons per file:
 - c3dxr on its own analogs against ezc3d (``RTOL``), and
 - c3dxr's formulas on ezc3d's analogs against ezc3d (``RTOL_SAME_INPUT``): the arithmetic alone,
@@ -45,9 +45,8 @@ import xarray as xr
 
 import c3dxr
 from c3dxr.analysis import forceplate
-
-from .conftest import CORPUS, corpus_params, corpus_path, corpus_rows
-from .platform_peer import PeerPlatforms, run_ezc3d_platforms
+from tests.support.corpus import CORPUS, corpus_params, corpus_path, corpus_rows
+from tests.support.forceplate_peer import PeerPlatforms, run_ezc3d_platforms
 
 RTOL = 1e-5
 RTOL_SAME_INPUT = 1e-10

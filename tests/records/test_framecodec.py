@@ -29,8 +29,7 @@ from c3dxr._records.frames import (
 )
 from c3dxr._records.processor import PROCESSORS
 from c3dxr._records.reader import C3DFile
-
-from .conftest import corpus_params, corpus_path
+from tests.support.corpus import corpus_params, corpus_path
 
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 COMPILED = data.framecodec
@@ -249,8 +248,7 @@ def test_numpy_fallback_loads_the_same_dataset(processor, storage, tmp_path, mon
     """Without the codec a file opens and loads to the same Dataset (the suite otherwise runs
     with the codec, so this is where the whole numpy path is exercised)."""
     import c3dxr
-
-    from .synthetic import c3d_bytes
+    from tests.support.synthetic import c3d_bytes
 
     rng = np.random.default_rng(7)
     points = rng.normal(0, 500, (40, 6, 3))

@@ -18,8 +18,7 @@ import c3dxr
 from c3dxr import cli
 from c3dxr._records.reader import C3DFile
 from c3dxr.cli import main
-
-from .conftest import corpus_params, corpus_path, corpus_rows
+from tests.support.corpus import corpus_params, corpus_path, corpus_rows
 
 HAS_PYARROW = importlib.util.find_spec("pyarrow") is not None
 

@@ -11,8 +11,7 @@ import xarray as xr
 
 import c3dxr
 from c3dxr import table
-
-from .conftest import corpus_params, corpus_rows, open_corpus
+from tests.support.corpus import corpus_params, corpus_rows, open_corpus
 
 RATE, SUB = 200.0, 4
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "run.py"
+SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "run.py"
 
 pytest.importorskip("ezc3d", reason="the benchmark compares against ezc3d")
 pytest.importorskip("c3d", reason="the benchmark compares against py-c3d")

@@ -36,9 +36,8 @@ import pytest
 import xarray as xr
 
 import c3dxr
-
-from .conftest import CORPUS, corpus_rows
-from .synthetic import c3d_bytes, patch_header
+from tests.support.corpus import CORPUS, corpus_rows
+from tests.support.synthetic import c3d_bytes, patch_header
 
 CASES_PER_SEED = 24  # random mutations of each seed (plus the hostile cases)
 TIME_LIMIT = 10  # seconds for one case under one policy

@@ -14,8 +14,7 @@ import xarray as xr
 
 import c3dxr
 from c3dxr import event
-
-from .conftest import corpus_params, corpus_path, corpus_rows
+from tests.support.corpus import corpus_params, corpus_path, corpus_rows
 
 RATE = 100.0
 FIRST, N_FRAMES, SUB = 101, 300, 5  # frames 101..400: times 1.00 .. 3.99 s

@@ -10,8 +10,7 @@ import xarray as xr
 
 import c3dxr
 from c3dxr.trial import open_trials
-
-from .conftest import CORPUS
+from tests.support.corpus import CORPUS
 
 # different label sets, lengths, point rates and subsample counts
 FILES = ["c3d.org/sample01/Eb015pi.c3d", "ezc3d/Vicon.c3d", "c3d.org/sample01/Eb015vr.c3d", "ezc3d/Kistler.c3d"]
