@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -137,6 +138,50 @@ class C3DAccessor:
         from .analysis.forceplate import forces
 
         return forces(self._ds, **kwargs)
+
+    # -- looking at the trial (c3dxr.view) ------------------------------------------------
+
+    def plot(
+        self,
+        names: str | Sequence[str],
+        *,
+        axes: str | Sequence[str] = ("x", "y", "z"),
+        events: bool = True,
+        ax: Any = None,
+    ) -> Any:
+        """Points' coordinates or channels against time with the events as vertical lines (matplotlib,
+        the ``plot`` extra): see :func:`c3dxr.view.plot.curves`; returns the Axes."""
+        from .view.plot import curves
+
+        return curves(self._ds, names, axes=axes, events=events, ax=ax)
+
+    def plot_cycles(self, name: str, *, axis: str = "z", samples: int = 101, ax: Any = None) -> Any:
+        """A point's coordinate or a channel over the gait cycles on 0-100 %, mean ± SD per side:
+        see :func:`c3dxr.view.plot.cycles`; returns the Axes."""
+        from .view.plot import cycles
+
+        return cycles(self._ds, name, axis=axis, samples=samples, ax=ax)
+
+    def plot_forces(self, *, events: bool = True) -> Any:
+        """Each force plate's Fx, Fy, Fz (N, lab axes) against time, one Axes per plate: see
+        :func:`c3dxr.view.plot.forces`; returns the Axes."""
+        from .view.plot import forces
+
+        return forces(self._ds, events=events)
+
+    def view(
+        self,
+        *,
+        links: Sequence[tuple[str, str]] | None = None,
+        up: str = "z",
+        title: str | None = None,
+        height: int = 600,
+    ) -> Any:
+        """The trial in the interactive 3D viewer (plotly, the ``viewer`` extra): shown inline in
+        Jupyter, ``.save("trial.html")`` writes a standalone page; see :func:`c3dxr.view.viewer.view`."""
+        from .view.viewer import view
+
+        return view(self._ds, links=links, up=up, title=title, height=height)
 
     def _layout(self) -> list[dict[str, Any]]:
         raw = self._ds.attrs.get(LAYOUT_ATTR)

@@ -1,4 +1,4 @@
-"""The ``c3dxr`` command line: info, params, convert and validate C3D files.
+"""The ``c3dxr`` command line: info, params, convert, validate and view C3D files.
 
 Data goes to stdout, messages to stderr.  A user's mistake (a missing file, a malformed C3D
 file, an existing output without ``--overwrite``, an unknown format) ends with a one-line
@@ -401,6 +401,36 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return status
 
 
+# -- view -------------------------------------------------------------------------------------
+
+
+def _link_pair(text: str) -> tuple[str, str]:
+    a, sep, b = text.partition("-")
+    if not (sep and a and b):
+        raise argparse.ArgumentTypeError(f"{text!r} is not two point labels joined by '-' (LASI-RASI)")
+    return a, b
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    """Write the 3D viewer page of one file (c3dxr.view.viewer)."""
+    out: Path = args.output
+    if out.exists() and not args.overwrite:
+        raise CLIError(f"{out}: exists; use --overwrite to replace it")
+    if importlib.util.find_spec("plotly") is None:
+        raise CLIError('the viewer needs plotly, which is not installed: pip install "c3dxr[viewer]"')
+    from .view.viewer import view
+
+    ds, repairs = _open(args.file, load=True)
+    try:
+        viewer = view(ds, links=args.link or None, up=args.up, title=args.file.name)
+    except KeyError as error:
+        raise CLIError(f"{args.file}: {error.args[0]}") from None
+    viewer.save(out)
+    _report_repairs(repairs)
+    _say(f"{out}: {viewer.size / 2**20:.1f} MiB")
+    return 0
+
+
 # -- command line -----------------------------------------------------------------------------
 
 
@@ -438,6 +468,18 @@ def parser() -> argparse.ArgumentParser:
     val.add_argument("files", nargs="+", type=Path, metavar="FILE")
     val.add_argument("--strict", action="store_true", help="exit non-zero also when a file needed repairs")
     val.set_defaults(run=cmd_validate)
+    viewer = sub.add_parser(
+        "view",
+        help="write an interactive 3D viewer as one HTML file",
+        description="Write the markers, force vectors, plates and events of a C3D file as one standalone "
+        "HTML page that plays the trial (it needs no network).",
+    )
+    viewer.add_argument("file", type=Path, metavar="FILE")
+    viewer.add_argument("-o", "--output", type=Path, required=True, metavar="OUT", help="the HTML file to write")
+    viewer.add_argument("--link", action="append", type=_link_pair, metavar="A-B", help="join points A and B (repeat)")
+    viewer.add_argument("--up", choices=("x", "y", "z"), default="z", help="the vertical lab axis (default z)")
+    viewer.add_argument("--overwrite", action="store_true", help="replace OUT if it exists")
+    viewer.set_defaults(run=cmd_view)
     return p
 
 
