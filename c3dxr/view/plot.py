@@ -32,9 +32,13 @@ SIDE_COLOURS = {"left": "tab:red", "right": "tab:green"}  # the usual gait-lab c
 OTHER_SIDE = "tab:gray"
 LABEL_STYLES = {"foot strike": "-", "foot off": "--"}
 OTHER_LABEL = ":"
-#: (POINT:<list>, POINT:<units parameter>, units when that parameter is absent)
-POINT_KINDS = (("ANGLES", "ANGLE_UNITS", "deg"), ("FORCES", "FORCE_UNITS", "N"), ("MOMENTS", "MOMENT_UNITS", "Nmm"))
-POINT_KINDS += (("POWERS", "POWER_UNITS", "W"),)
+#: point_type -> (POINT:<list>, units when the file gives none)
+POINT_KINDS = {
+    "angle": ("ANGLES", "deg"),
+    "force": ("FORCES", "N"),
+    "moment": ("MOMENTS", "Nmm"),
+    "power": ("POWERS", "W"),
+}
 
 
 def _pyplot() -> Any:
@@ -49,8 +53,9 @@ def _strings(value: Any) -> list[str]:
 
 
 def point_units(ds: xr.Dataset, label: str) -> str:
-    """The units of one point: its kind's units parameter for the labels of POINT:ANGLES,
-    FORCES, MOMENTS or POWERS, else POINT:UNITS (or the ``points`` variable's ``units``).
+    """The units of one point: its ``point_units`` coordinate (read from POINT:ANGLE_UNITS and the
+    like for the labels of POINT:ANGLES, FORCES, MOMENTS, POWERS), else POINT:UNITS; an angle,
+    force, moment or power point whose file names no units gets deg, N, Nmm or W.
 
     Parameters
     ----------
@@ -64,9 +69,16 @@ def point_units(ds: xr.Dataset, label: str) -> str:
     str
         The units, ``""`` when the Dataset gives none.
     """
-    for names, units_key, default in POINT_KINDS:
-        if label in _strings(ds.attrs.get(f"POINT:{names}")):
-            return (_strings(ds.attrs.get(f"POINT:{units_key}")) or [default])[0]
+    kind = str(ds["point_type"].sel(point=label).values) if "point_type" in ds.coords else "marker"
+    for name, (list_name, _) in POINT_KINDS.items():  # a list the point_type coordinate did not take
+        if label in _strings(ds.attrs.get(f"POINT:{list_name}")):
+            kind = name
+    if "point_units" in ds.coords:
+        units = str(ds["point_units"].sel(point=label).values).strip()
+        if units:
+            return units
+    if kind in POINT_KINDS:
+        return POINT_KINDS[kind][1]
     units = _strings(ds.attrs.get("POINT:UNITS")) or _strings(ds["points"].attrs.get("units"))
     return units[0] if units else ""
 

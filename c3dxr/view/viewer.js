@@ -78,6 +78,7 @@
       }
       return xyz;
     }
+    api.coordinates = markers;
     const outline = [[], [], []];
     for (const plate of data.plates) {
       for (const k of [0, 1, 2, 3, 0]) for (let a = 0; a < 3; a++) outline[a].push(plate.corners[k][a]);
@@ -108,7 +109,7 @@
       { type: "scatter3d", mode: "lines", name: "links", x: l0[0], y: l0[1], z: l0[2], hoverinfo: "skip",
         line: { color: "#8c8c8c", width: 3 } },
       { type: "scatter3d", mode: "lines", name: "plates", x: outline[0], y: outline[1], z: outline[2], hoverinfo: "skip",
-        line: { color: "#333333", width: 4 } },
+        line: { color: "#555599", width: 4 } },
       { type: "scatter3d", mode: "lines", name: "ground reaction", x: f0[0], y: f0[1], z: f0[2], hoverinfo: "skip",
         line: { color: "#d62728", width: 8 } },
     ];

@@ -194,7 +194,8 @@ def payload(
     Returns
     -------
     dict
-        The page's data.
+        The page's data.  Only markers are shown: points whose ``point_type`` is not "marker"
+        (angles, forces, moments, powers) are left out.
 
     Raises
     ------
@@ -207,9 +208,12 @@ def payload(
         raise C3DError("the viewer needs a `points` variable (frame, point, axis)")
     if up not in UP_AXES:
         raise ValueError(f"up must be one of {UP_AXES}, not {up!r}")
-    points = ds["points"].transpose("frame", "point", "axis").sel(axis=list(UP_AXES)).values
+    markers = ds["points"]
+    if "point_type" in ds.coords:  # angles, forces, moments... are no positions
+        markers = markers.isel(point=np.flatnonzero(ds["point_type"].values == "marker"))
+    points = markers.transpose("frame", "point", "axis").sel(axis=list(UP_AXES)).values
     codes, low, step = quantize(points)
-    labels = [str(p) for p in ds["point"].values]
+    labels = [str(p) for p in markers["point"].values]
     reactions, plates = _reactions(ds, UP_AXES.index(up))
     table = event_table(ds)
     units = str(ds["points"].attrs.get("units", ds.attrs.get("POINT:UNITS", "")) or "")

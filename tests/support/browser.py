@@ -157,6 +157,23 @@ class Browser:
                 raise BrowserError(f"{expression!r} still false after {timeout} s")
             time.sleep(0.05)
 
+    def click(self, x: float, y: float) -> None:
+        """A left mouse click at page coordinates (pixels)."""
+        for kind in ("mousePressed", "mouseReleased"):
+            self.call("Input.dispatchMouseEvent", type=kind, x=x, y=y, button="left", clickCount=1)
+
+    def centre_of(self, selector: str) -> tuple[float, float, float]:
+        """The left edge, width and vertical centre of the element ``selector`` (pixels)."""
+        box = self.evaluate(
+            f"(() => {{ const r = document.querySelector({selector!r}).getBoundingClientRect();"
+            " return [r.left, r.width, r.top + r.height / 2]; }})()"
+        )
+        return float(box[0]), float(box[1]), float(box[2])
+
+    def settled(self) -> None:
+        """Wait for two animation frames: what the page drew last is on the screen."""
+        self.evaluate("new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(done)))")
+
     def screenshot(self) -> bytes:
         """The page as PNG bytes."""
         return base64.b64decode(self.call("Page.captureScreenshot", format="png")["data"])
