@@ -98,8 +98,11 @@
       title: { text: axisNames[a] + (data.units ? " (" + data.units + ")" : "") },
       autorange: false,
     });
-    const up = { x: 0, y: 0, z: 0 };
+    const up = { x: 0, y: 0, z: 0 }, eye = {};
     up[data.up] = 1;
+    // from the side and a little above: the first horizontal axis across the view, the second towards it
+    const [across, towards] = axisNames.filter((n) => n !== data.up);
+    eye[data.up] = 0.5; eye[across] = 0.5; eye[towards] = -1.3;
 
     const m0 = markers(0), l0 = links(m0), f0 = forces(0);
     const traces = [
@@ -118,7 +121,7 @@
     const layout = {
       margin: { l: 0, r: 0, t: 0, b: 0 }, showlegend: false, uirevision: "c3dxr",
       scene: { xaxis: axis(0), yaxis: axis(1), zaxis: axis(2), aspectmode: "manual", aspectratio: aspect,
-               camera: { up: up } },
+               camera: { up: up, eye: eye } },
     };
     const scene = document.getElementById("c3dxr-scene");
     await Plotly.newPlot(scene, traces, layout, { responsive: true, displaylogo: false });

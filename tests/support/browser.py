@@ -162,11 +162,11 @@ class Browser:
         for kind in ("mousePressed", "mouseReleased"):
             self.call("Input.dispatchMouseEvent", type=kind, x=x, y=y, button="left", clickCount=1)
 
-    def centre_of(self, selector: str) -> tuple[float, float, float]:
-        """The left edge, width and vertical centre of the element ``selector`` (pixels)."""
+    def box(self, selector: str) -> tuple[float, float, float]:
+        """The left edge, width and vertical middle of the element ``selector`` (pixels)."""
         box = self.evaluate(
             f"(() => {{ const r = document.querySelector({selector!r}).getBoundingClientRect();"
-            " return [r.left, r.width, r.top + r.height / 2]; }})()"
+            " return [r.left, r.width, r.top + r.height / 2]; })()"
         )
         return float(box[0]), float(box[1]), float(box[2])
 

@@ -1,0 +1,228 @@
+"""The 3D viewer (c3dxr.view.viewer): its binary encoding, its page, and the page in a real browser.
+
+The encoding is checked by decoding it here in numpy (the inverse written out: running sums
+modulo 2**16 of the two byte planes) against the trial's coordinates, within half a grid step.
+
+The browser test opens the exported page of the generated walking trial
+(tests/support/walking.py) in Debian's headless Chromium (tests/support/browser.py), and
+- reads the coordinates the page decoded for several frames (same half-step bound);
+- moves the slider with mouse clicks and takes screenshots: in swing (frame 11, 0.1 s) no red
+  pixel of the ground-reaction vector, in stance (0.6 s, the 700 N peak) a red vector whose
+  lowest pixel is at the plate outline's centre (the centre of pressure: the plate centre) and
+  which rises above it (up the screen); the blue marker pixels move between the two frames;
+- checks the event shown, play / pause and the labels switch;
+- and that the page logged no error.
+It skips, with the reason, where Chromium is absent or cannot start.
+"""
+
+from __future__ import annotations
+
+import io
+import sys
+import zlib
+from base64 import b64decode
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from c3dxr.cli import main
+from c3dxr.view.viewer import MISSING, delta_planes, payload, quantize
+from tests.support.browser import start_browser
+from tests.support.walking import PEAK, STANCE, walking_trial
+
+pytest.importorskip("plotly")
+
+MARKER_RGB = (31, 119, 180)  # the markers' colour in viewer.js
+FORCE_RGB = (214, 39, 40)  # the ground reaction's
+PLATE_RGB = (85, 85, 153)  # the plates' outlines
+COLOUR_TOLERANCE = 30  # per channel: anti-aliased edges are left out, line cores kept
+
+
+@pytest.fixture(scope="module")
+def trial(tmp_path_factory: pytest.TempPathFactory):
+    return walking_trial(tmp_path_factory.mktemp("walking"))
+
+
+def decode_points(data: dict) -> np.ndarray:
+    """The page's marker coordinates (frame, point, 3), NaN where missing: the inverse of the encoding."""
+    frames, columns = len(data["frames"]), 3 * len(data["labels"])
+    planes = np.frombuffer(zlib.decompress(b64decode(data["points"])), np.uint8)
+    delta = planes[: frames * columns].astype(np.uint16) | (planes[frames * columns :].astype(np.uint16) << 8)
+    codes = np.cumsum(delta.reshape(frames, columns), axis=0, dtype=np.uint64) % 65536
+    codes = codes.astype(np.uint16).view(np.int16).reshape(frames, -1, 3)
+    coords = np.asarray(data["low"]) + np.asarray(data["step"]) * (codes + 32767.0)
+    coords[codes[..., 0] == MISSING] = np.nan
+    return coords
+
+
+def test_quantize_within_half_a_step() -> None:
+    rng = np.random.default_rng(1)
+    points = rng.uniform(-3000, 3000, (50, 7, 3))
+    points[3, 2] = np.nan
+    points[10:20, 5, 1] = np.nan  # one coordinate missing makes the marker missing
+    codes, low, step = quantize(points)
+    assert codes.dtype == np.int16 and (codes[3, 2] == MISSING).all() and (codes[10:20, 5] == MISSING).all()
+    back = low + step * (codes + 32767.0)
+    valid = codes[..., 0] != MISSING
+    assert np.abs(back[valid] - points[valid]).max() <= step.max() / 2 * (1 + 1e-9)
+    spans = points[valid].max(axis=0) - points[valid].min(axis=0)
+    assert step == pytest.approx(spans / 65534)  # each axis's range over 65534 steps: ~0.09 mm for 6 m
+
+
+def test_delta_planes_decode_to_the_codes() -> None:
+    codes = np.array([[[-32768, 32767, 0]], [[32767, -32768, 1]], [[0, 0, -1]]], np.int16)  # wraps both ways
+    planes = np.frombuffer(delta_planes(codes), np.uint8)
+    delta = planes[:9].astype(np.uint16) | (planes[9:].astype(np.uint16) << 8)  # low bytes, then high bytes
+    assert (np.cumsum(delta.reshape(3, 3), axis=0) % 65536).astype(np.uint16).view(np.int16).tolist() == codes.reshape(
+        3, 3
+    ).tolist()
+
+
+def test_payload_of_the_trial(trial) -> None:
+    data = payload(trial, links=[("LASI", "RASI")])
+    assert data["labels"] == ["LASI", "RASI", "LKNE", "LHEE"]  # the angle point is no position
+    assert data["links"] == [[0, 1]]
+    assert data["frames"] == list(range(1, 201)) and data["rate"] == 100.0
+    points = trial["points"].sel(point=data["labels"]).values
+    assert np.nanmax(np.abs(decode_points(data) - points)) <= max(data["step"]) / 2 + 1e-3  # float32 input
+    reactions = np.frombuffer(zlib.decompress(b64decode(data["reactions"])), "<f4").reshape(200, 1, 6)
+    stance = int(round(np.mean(STANCE) * 100))  # frame index of the peak
+    assert reactions[stance, 0, :3] == pytest.approx([700, 0, 0], abs=1e-3)  # centre of pressure
+    assert reactions[stance, 0, 5] == pytest.approx(PEAK, rel=2e-3)  # the ground reaction points up
+    assert np.isnan(reactions[10, 0]).all()  # swing: unloaded
+    # the largest reaction is drawn 0.4 of the largest side: x from 0 (LASI at t = 0) to 2040
+    # (LKNE at 1.99 s)
+    peak = float(np.nanmax(reactions[..., 5]))
+    assert data["force_scale"] * peak == pytest.approx(0.4 * 2040, rel=1e-3)
+    assert [(e["label"], e["context"]) for e in data["events"]][:2] == [
+        ("Foot Strike", "Left"),
+        ("Foot Strike", "Right"),
+    ]
+    assert data["plates"][0]["corners"][0] == [1000.0, 200.0, 0.0]
+
+
+def test_bad_links_and_axes(trial) -> None:
+    with pytest.raises(KeyError, match="no point 'XYZ'"):
+        payload(trial, links=[("LASI", "XYZ")])
+    with pytest.raises(ValueError, match="up must be"):
+        payload(trial, up="w")
+
+
+def test_links_from_the_dataset(trial) -> None:
+    assert payload(trial.assign_attrs(viewer_links=["LASI-RASI", "LKNE-LHEE"]))["links"] == [[0, 1], [2, 3]]
+
+
+def test_without_plotly(trial, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "plotly.offline", None)
+    with pytest.raises(ImportError, match=r'pip install "c3dxr\[viewer\]"'):
+        trial.c3d.view()
+
+
+def test_page_and_notebook_view(trial, tmp_path: Path) -> None:
+    viewer = trial.c3d.view(links=[("LASI", "RASI")])
+    path = viewer.save(tmp_path / "trial.html")
+    text = path.read_text()
+    assert text.startswith("<!DOCTYPE html>")
+    assert not [k for k in ("title", "plotly", "data", "viewer") if "{{" + k + "}}" in text]  # every part filled in
+    assert viewer.size == path.stat().st_size
+    assert '<iframe srcdoc="&lt;!DOCTYPE html&gt;' in viewer._repr_html_()
+
+
+def test_cli_view(trial, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    source = Path(trial.encoding["source"])
+    out = tmp_path / "trial.html"
+    assert main(["view", str(source), "-o", str(out), "--link", "LASI-RASI"]) == 0
+    assert out.stat().st_size > 1000 and f"{out}:" in capsys.readouterr().err
+    assert main(["view", str(source), "-o", str(out)]) == 1
+    assert "exists" in capsys.readouterr().err
+    assert main(["view", str(source), "-o", str(tmp_path / "b.html"), "--link", "LASI-NOPE"]) == 1
+    assert "no point 'NOPE'" in capsys.readouterr().err
+
+
+# -- in the browser -------------------------------------------------------------------------
+
+
+def pixels(png: bytes, rgb: tuple[int, int, int]) -> np.ndarray:
+    """(row, column) of the pixels within COLOUR_TOLERANCE of a colour."""
+    from PIL import Image
+
+    image = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), np.int16)
+    close = (np.abs(image - np.array(rgb)) <= COLOUR_TOLERANCE).all(axis=-1)
+    return np.argwhere(close)
+
+
+@pytest.fixture(scope="module")
+def page(trial, tmp_path_factory: pytest.TempPathFactory):
+    path = tmp_path_factory.mktemp("page") / "trial.html"
+    trial.c3d.view(links=[("LASI", "RASI"), ("LKNE", "LHEE")]).save(path)
+    browser, reason = start_browser(width=900, height=650)
+    if browser is None:
+        pytest.skip(reason)
+    with browser:
+        browser.open(path)
+        browser.wait_for("window.c3dxrViewer && (window.c3dxrViewer.ready || window.c3dxrViewer.error)")
+        yield browser
+
+
+def slide_to(browser, fraction: float) -> int:
+    """Click the slider at a fraction of its width; the frame index it then shows."""
+    left, width, middle = browser.box("#c3dxr-slider")
+    browser.click(left + 8 + fraction * (width - 16), middle)  # the thumb's centre travels width - its size
+    browser.wait_for("window.c3dxrViewer.frame === Number(document.querySelector('#c3dxr-slider').value)")
+    browser.settled()
+    return int(browser.evaluate("window.c3dxrViewer.frame"))
+
+
+def test_page_starts_without_errors(page) -> None:
+    assert page.evaluate("window.c3dxrViewer.error") is None
+    assert page.evaluate("window.c3dxrViewer.ready") is True
+    assert page.errors == []
+
+
+def test_page_decodes_the_coordinates(page, trial) -> None:
+    step = max(page.evaluate("JSON.parse(document.getElementById('c3dxr-data').textContent).step"))
+    labels = ["LASI", "RASI", "LKNE", "LHEE"]
+    for frame in (0, 57, 199):
+        shown = np.array(page.evaluate(f"window.c3dxrViewer.coordinates({frame})"), np.float64).T
+        assert np.abs(shown - trial["points"].sel(point=labels).values[frame]).max() <= step / 2 + 1e-3
+
+
+def test_slider_markers_and_force_vector(page) -> None:
+    swing = slide_to(page, 10 / 199)
+    assert abs(swing - 10) <= 2 and swing / 100 < STANCE[0]
+    swing_png = page.screenshot()
+    stance = slide_to(page, 60 / 199)
+    assert STANCE[0] + 0.1 < stance / 100 < STANCE[1] - 0.1  # well inside the stance
+    stance_png = page.screenshot()
+
+    assert len(pixels(swing_png, FORCE_RGB)) == 0  # no load: no vector
+    red = pixels(stance_png, FORCE_RGB)
+    assert len(red) > 40, "no ground reaction vector in stance"
+    plate = pixels(stance_png, PLATE_RGB)
+    assert len(plate) > 40, "no plate outline"
+    # the vector starts at the centre of pressure, the plate centre, and rises above it
+    bottom = red[red[:, 0].argmax()]
+    assert np.hypot(*(bottom - plate.mean(axis=0))) < 25
+    assert red[:, 0].min() < plate[:, 0].min() - 40
+
+    blue_swing, blue_stance = pixels(swing_png, MARKER_RGB), pixels(stance_png, MARKER_RGB)
+    assert len(blue_swing) > 20 and len(blue_stance) > 20
+    # the walker moved 0.5 m between the two frames
+    assert np.hypot(*(blue_stance.mean(axis=0) - blue_swing.mean(axis=0))) > 15
+    assert "Left Foot Strike" in page.evaluate("document.getElementById('c3dxr-event').textContent")
+    assert page.errors == []
+
+
+def test_play_pause_and_labels(page) -> None:
+    start = slide_to(page, 0.0)
+    left, width, middle = page.box("#c3dxr-play")
+    page.click(left + width / 2, middle)
+    page.wait_for(f"window.c3dxrViewer.frame > {start + 5}", timeout=20)
+    assert page.evaluate("window.c3dxrViewer.playing()") is True
+    page.click(left + width / 2, middle)
+    assert page.evaluate("window.c3dxrViewer.playing()") is False
+    left, width, middle = page.box("#c3dxr-labels")
+    page.click(left + width / 2, middle)
+    page.wait_for("document.getElementById('c3dxr-scene').data[0].mode === 'markers+text'")
+    assert page.errors == []
