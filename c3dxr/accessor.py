@@ -175,13 +175,14 @@ class C3DAccessor:
         links: Sequence[tuple[str, str]] | None = None,
         up: str = "z",
         title: str | None = None,
+        resolution: float | None = None,
         height: int = 600,
     ) -> Any:
         """The trial in the interactive 3D viewer (plotly, the ``viewer`` extra): shown inline in
         Jupyter, ``.save("trial.html")`` writes a standalone page; see :func:`c3dxr.view.viewer.view`."""
         from .view.viewer import view
 
-        return view(self._ds, links=links, up=up, title=title, height=height)
+        return view(self._ds, links=links, up=up, title=title, resolution=resolution, height=height)
 
     def _layout(self) -> list[dict[str, Any]]:
         raw = self._ds.attrs.get(LAYOUT_ATTR)

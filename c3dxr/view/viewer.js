@@ -1,12 +1,12 @@
 // c3dxr's 3D viewer: decodes the trial written by c3dxr.view.viewer and plays it with plotly.js.
-// The markers arrive as 16-bit grid codes, delta-coded along the frames, split into a low-byte
+// The markers arrive as 16-bit grid codes, as second differences along the frames, split into a low-byte
 // and a high-byte plane and deflated; the ground reactions as deflated float32 (frame, plate,
 // 6: centre of pressure, force).  One frame is drawn at a time (Plotly.restyle), so playback
 // skips frames when drawing is slower than the recording, and keeps the recording's clock.
 "use strict";
 (function () {
   const MISSING = -32768;
-  const api = { ready: false, firstFrameMs: null, renders: 0, frame: 0, error: null };
+  const api = { ready: false, firstFrameMs: null, renders: 0, restyleMs: 0, frame: 0, error: null };
   window.c3dxrViewer = api;
 
   function fail(error) {
@@ -31,12 +31,14 @@
     const total = data.frames.length * columns;
     const planes = await inflate(data.points);
     if (planes.length !== 2 * total) throw new Error("point data of " + planes.length + " bytes; expected " + 2 * total);
-    const codes = new Int16Array(total);
-    const sum = new Uint16Array(columns); // wraps modulo 2**16, as the encoder's differences do
+    const codes = new Int16Array(total); // stores wrap modulo 2**16, as the encoder's differences do
+    const last = new Uint16Array(columns), before = new Uint16Array(columns);
     for (let i = 0, f = 0; f < data.frames.length; f++) {
       for (let c = 0; c < columns; c++, i++) {
-        sum[c] += planes[i] | (planes[total + i] << 8);
-        codes[i] = sum[c];
+        const q = ((planes[i] | (planes[total + i] << 8)) + 2 * last[c] - before[c]) & 0xffff;
+        before[c] = last[c];
+        last[c] = q;
+        codes[i] = q;
       }
     }
     return codes;
@@ -85,8 +87,8 @@
       for (let a = 0; a < 3; a++) outline[a].push(null);
     }
 
-    // fixed axis ranges: the markers' grid, the plates and every force vector's tip
-    const lo = [0, 1, 2].map((a) => low[a]), hi = [0, 1, 2].map((a) => low[a] + step[a] * 65534);
+    // fixed axis ranges: the markers' extent, the plates and every force vector's tip
+    const lo = data.low.slice(), hi = data.high.slice();
     const widen = (a, v) => { if (v !== null && Number.isFinite(v)) { lo[a] = Math.min(lo[a], v); hi[a] = Math.max(hi[a], v); } };
     outline.forEach((values, a) => values.forEach((v) => widen(a, v)));
     for (let f = 0; f < nFrames; f++) forces(f).forEach((values, a) => values.forEach((v) => widen(a, v)));
@@ -159,7 +161,9 @@
         while (shown !== wanted) {
           const f = wanted;
           const m = markers(f), l = links(m), r = forces(f);
+          const before = performance.now();
           await Plotly.restyle(scene, { x: [m[0], l[0], r[0]], y: [m[1], l[1], r[1]], z: [m[2], l[2], r[2]] }, [0, 1, 3]);
+          api.restyleMs += performance.now() - before;
           shown = f;
           api.frame = f;
           api.renders += 1;

@@ -4,10 +4,10 @@ Surface layer (see :mod:`c3dxr.view`): imports numpy, xarray, :mod:`c3dxr.analys
 :func:`view`, plotly (the ``viewer`` extra), for the plotly.js bundle its wheel ships; the page
 needs no network.
 
-What the page holds (docs/viewing.md §3): the markers' coordinates as 16-bit steps of a common
-grid (per axis: ``low + step × (q + 32767)``, ``q = -32768`` for a missing marker), delta-coded
-along the frames, the two bytes of each value split into two planes, deflated (zlib) and
-base64-encoded; the ground reaction vectors at the point rate (float32, deflated); plates'
+What the page holds (docs/viewing.md §3): the markers' coordinates as 16-bit steps of a grid
+(per axis: ``low + step × (q + 32767)``, ``q = -32768`` for a missing marker; the step is the
+largest range over 16 000 unless ``resolution`` is given), as second differences along the
+frames, the two bytes of each value split into two planes, deflated (zlib) and base64-encoded; the ground reaction vectors at the point rate (float32, deflated); plates'
 outlines, links, events and labels as JSON.  The browser inflates the data with its own
 ``DecompressionStream`` and draws one frame at a time: no frame is ever encoded as JSON, and the
 page of 100 markers x 20 000 frames stays a few megabytes besides plotly.js.
@@ -37,7 +37,8 @@ from ..error import C3DError
 from . import require
 
 MISSING = -32768  # the 16-bit code of a missing marker
-STEPS = 65534  # grid steps per axis: codes -32767 .. 32767
+STEPS = 65534  # grid steps per axis at most: codes -32767 .. 32767
+DEFAULT_STEPS = 16000  # the default grid: the largest axis range in 16 000 steps (0.375 mm for 6 m)
 FORCE_LENGTH = 0.4  # the largest ground reaction is drawn this fraction of the scene's largest side
 UP_AXES = ("x", "y", "z")
 TEMPLATE = "viewer.html"
@@ -94,7 +95,7 @@ def _deflated(data: bytes) -> str:
     return base64.b64encode(zlib.compress(data, 6)).decode("ascii")
 
 
-def quantize(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def quantize(points: np.ndarray, resolution: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Coordinates (frame, point, 3) as int16 grid codes (MISSING where any coordinate is NaN),
     with the grid's per-axis ``low`` and ``step``.
 
@@ -102,6 +103,9 @@ def quantize(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     ----------
     points
         Coordinates, NaN for a missing marker.
+    resolution
+        The grid step wanted, in the coordinates' units; by default the largest axis range over
+        DEFAULT_STEPS.  An axis whose range needs more than 65534 such steps gets a coarser one.
 
     Returns
     -------
@@ -114,22 +118,24 @@ def quantize(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     finite = values[~missing]
     low = finite.min(axis=0) if finite.size else np.zeros(3)
     high = finite.max(axis=0) if finite.size else np.ones(3)
-    step = np.maximum((high - low) / STEPS, 1e-9)
+    wanted = float((high - low).max()) / DEFAULT_STEPS if resolution is None else float(resolution)
+    if not wanted > 0 and resolution is not None:
+        raise ValueError(f"resolution must be positive, not {resolution}")
+    step = np.maximum(np.maximum((high - low) / STEPS, wanted), 1e-9)
     codes = np.rint((np.where(missing[..., None], low, values) - low) / step) - 32767
     codes = codes.astype(np.int16)
     codes[missing] = MISSING
     return codes, low, step
 
 
-def delta_planes(codes: np.ndarray) -> bytes:
-    """int16 codes (frame, ...) as frame-to-frame differences (modulo 2**16), low bytes then high
-    bytes: what deflate packs best.  The page undoes it with a running sum per column."""
-    flat = codes.reshape(codes.shape[0], -1).astype(np.uint16)
-    delta = np.empty_like(flat)
-    if flat.shape[0]:
-        delta[0] = flat[0]
-        delta[1:] = flat[1:] - flat[:-1]  # wraps modulo 2**16, as the page's sum does
-    pairs = delta.reshape(-1).astype("<u2").view(np.uint8).reshape(-1, 2)
+def second_differences(codes: np.ndarray) -> bytes:
+    """int16 codes (frame, ...) as second differences along the frames (modulo 2**16, the two
+    frames before the first taken as 0), low bytes then high bytes: what deflate packs best for
+    smooth motion.  The page undoes it per column: ``q = r + 2 q[f-1] - q[f-2]`` (modulo 2**16)."""
+    flat = codes.reshape(codes.shape[0], -1).astype(np.uint16).astype(np.int64)
+    padded = np.concatenate([np.zeros((2, flat.shape[1]), np.int64), flat])
+    residual = (padded[2:] - 2 * padded[1:-1] + padded[:-2]) % 65536
+    pairs = residual.astype("<u2").reshape(-1).view(np.uint8).reshape(-1, 2)
     return pairs[:, 0].tobytes() + pairs[:, 1].tobytes()
 
 
@@ -177,6 +183,7 @@ def payload(
     links: Sequence[tuple[str, str]] | None = None,
     up: str = "z",
     title: str | None = None,
+    resolution: float | None = None,
 ) -> dict[str, Any]:
     """What the page needs, as JSON-ready values (the data base64-encoded, see the module docstring).
 
@@ -190,6 +197,8 @@ def payload(
         The vertical lab axis.
     title
         The page's title; the Dataset's ``source`` encoding or "C3D trial" when None.
+    resolution
+        The grid step of the coordinates, in their units (see :func:`quantize`).
 
     Returns
     -------
@@ -212,7 +221,7 @@ def payload(
     if "point_type" in ds.coords:  # angles, forces, moments... are no positions
         markers = markers.isel(point=np.flatnonzero(ds["point_type"].values == "marker"))
     points = markers.transpose("frame", "point", "axis").sel(axis=list(UP_AXES)).values
-    codes, low, step = quantize(points)
+    codes, low, step = quantize(points, resolution)
     labels = [str(p) for p in markers["point"].values]
     reactions, plates = _reactions(ds, UP_AXES.index(up))
     table = event_table(ds)
@@ -226,8 +235,9 @@ def payload(
         "units": units,
         "up": up,
         "low": low.tolist(),
+        "high": (low + step * (_highest(codes) + 32767.0)).tolist(),
         "step": step.tolist(),
-        "points": _deflated(delta_planes(codes)),
+        "points": _deflated(second_differences(codes)),
         "links": _links(labels, links, ds),
         "plates": plates,
         "reactions": _deflated(reactions.astype("<f4").tobytes()),
@@ -237,6 +247,12 @@ def payload(
             for r in table.itertuples()
         ],
     }
+
+
+def _highest(codes: np.ndarray) -> np.ndarray:
+    """The largest code per axis of the markers present (the grid's low end when none is)."""
+    present = codes[codes[..., 0] != MISSING]
+    return present.max(axis=0).astype(np.float64) if present.size else np.full(3, -32767.0)
 
 
 def _force_scale(points: np.ndarray, plates: list[dict[str, Any]], reactions: np.ndarray) -> float:
@@ -269,6 +285,7 @@ def view(
     links: Sequence[tuple[str, str]] | None = None,
     up: str = "z",
     title: str | None = None,
+    resolution: float | None = None,
     height: int = 600,
 ) -> Viewer:
     """The trial in an interactive 3D viewer: markers (labels on hover, or all with "labels"),
@@ -286,6 +303,9 @@ def view(
         The vertical lab axis: ``"z"`` (most labs) or ``"y"``.
     title
         The page's title.
+    resolution
+        The grid step of the coordinates in the page, in their units: by default the largest
+        axis range over 16 000 (0.375 mm for a 6 m volume; finer costs size).
     height
         Pixels of the inline view in a notebook.
 
@@ -304,4 +324,6 @@ def view(
         A link naming a point the Dataset lacks.
     """
     offline = require("plotly.offline", "viewer", "ds.c3d.view")
-    return Viewer(page(payload(ds, links=links, up=up, title=title), offline.get_plotlyjs()), height=height)
+    return Viewer(
+        page(payload(ds, links=links, up=up, title=title, resolution=resolution), offline.get_plotlyjs()), height=height
+    )

@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 from c3dxr.cli import main
-from c3dxr.view.viewer import MISSING, delta_planes, payload, quantize
+from c3dxr.view.viewer import MISSING, payload, quantize, second_differences
 from tests.support.browser import start_browser
 from tests.support.walking import PEAK, STANCE, walking_trial
 
@@ -44,13 +44,19 @@ def trial(tmp_path_factory: pytest.TempPathFactory):
     return walking_trial(tmp_path_factory.mktemp("walking"))
 
 
+def undo_differences(planes: np.ndarray, frames: int) -> np.ndarray:
+    """int16 codes (frame, column) from the two byte planes of second differences: twice a running
+    sum, modulo 2**16 (the inverse of taking second differences with two zero frames before)."""
+    n = planes.size // 2
+    residual = (planes[:n].astype(np.uint64) | (planes[n:].astype(np.uint64) << 8)).reshape(frames, -1)
+    codes = np.cumsum(np.cumsum(residual, axis=0), axis=0) % 65536  # uint64 wraps at a multiple of 2**16
+    return codes.astype(np.uint16).view(np.int16)
+
+
 def decode_points(data: dict) -> np.ndarray:
-    """The page's marker coordinates (frame, point, 3), NaN where missing: the inverse of the encoding."""
-    frames, columns = len(data["frames"]), 3 * len(data["labels"])
+    """The page's marker coordinates (frame, point, 3), NaN where missing."""
     planes = np.frombuffer(zlib.decompress(b64decode(data["points"])), np.uint8)
-    delta = planes[: frames * columns].astype(np.uint16) | (planes[frames * columns :].astype(np.uint16) << 8)
-    codes = np.cumsum(delta.reshape(frames, columns), axis=0, dtype=np.uint64) % 65536
-    codes = codes.astype(np.uint16).view(np.int16).reshape(frames, -1, 3)
+    codes = undo_differences(planes, len(data["frames"])).reshape(len(data["frames"]), -1, 3)
     coords = np.asarray(data["low"]) + np.asarray(data["step"]) * (codes + 32767.0)
     coords[codes[..., 0] == MISSING] = np.nan
     return coords
@@ -59,30 +65,35 @@ def decode_points(data: dict) -> np.ndarray:
 def test_quantize_within_half_a_step() -> None:
     rng = np.random.default_rng(1)
     points = rng.uniform(-3000, 3000, (50, 7, 3))
+    points[:, :, 2] /= 10  # a small vertical range: its own, finer, step
     points[3, 2] = np.nan
     points[10:20, 5, 1] = np.nan  # one coordinate missing makes the marker missing
-    codes, low, step = quantize(points)
-    assert codes.dtype == np.int16 and (codes[3, 2] == MISSING).all() and (codes[10:20, 5] == MISSING).all()
-    back = low + step * (codes + 32767.0)
-    valid = codes[..., 0] != MISSING
-    assert np.abs(back[valid] - points[valid]).max() <= step.max() / 2 * (1 + 1e-9)
-    spans = points[valid].max(axis=0) - points[valid].min(axis=0)
-    assert step == pytest.approx(spans / 65534)  # each axis's range over 65534 steps: ~0.09 mm for 6 m
+    for resolution in (None, 0.01, 2.0):
+        codes, low, step = quantize(points, resolution)
+        assert codes.dtype == np.int16 and (codes[3, 2] == MISSING).all() and (codes[10:20, 5] == MISSING).all()
+        back = low + step * (codes + 32767.0)
+        valid = codes[..., 0] != MISSING
+        assert (np.abs(back[valid] - points[valid]) <= step / 2 * (1 + 1e-9)).all()
+        spans = points[valid].max(axis=0) - points[valid].min(axis=0)
+        wanted = spans.max() / 16000 if resolution is None else resolution
+        # the step wanted, unless 65534 steps do not cover an axis (0.01 over 6000 does not)
+        assert step == pytest.approx(np.maximum(wanted, spans / 65534))
 
 
-def test_delta_planes_decode_to_the_codes() -> None:
-    codes = np.array([[[-32768, 32767, 0]], [[32767, -32768, 1]], [[0, 0, -1]]], np.int16)  # wraps both ways
-    planes = np.frombuffer(delta_planes(codes), np.uint8)
-    delta = planes[:9].astype(np.uint16) | (planes[9:].astype(np.uint16) << 8)  # low bytes, then high bytes
-    assert (np.cumsum(delta.reshape(3, 3), axis=0) % 65536).astype(np.uint16).view(np.int16).tolist() == codes.reshape(
-        3, 3
-    ).tolist()
+def test_second_differences_undone() -> None:
+    codes = np.array([[[-32768, 32767, 0]], [[32767, -32768, 1]], [[0, 0, -1]], [[5, -7, 300]]], np.int16)
+    planes = np.frombuffer(second_differences(codes), np.uint8)  # wraps both ways
+    assert undo_differences(planes, 4).tolist() == codes.reshape(4, 3).tolist()
 
 
 def test_payload_of_the_trial(trial) -> None:
     data = payload(trial, links=[("LASI", "RASI")])
     assert data["labels"] == ["LASI", "RASI", "LKNE", "LHEE"]  # the angle point is no position
     assert data["links"] == [[0, 1]]
+    # the markers' extent: x 0 (LASI at 0 s) .. 2040 (LKNE at 1.99 s), y -120 .. 130 (LKNE's
+    # 100 + 30 sin), z 60 (LHEE) .. 950 (pelvis)
+    extent = np.array([data["low"], data["high"]])
+    assert extent == pytest.approx(np.array([[0, -120, 60], [2040, 130, 950]]), abs=max(data["step"]))
     assert data["frames"] == list(range(1, 201)) and data["rate"] == 100.0
     points = trial["points"].sel(point=data["labels"]).values
     assert np.nanmax(np.abs(decode_points(data) - points)) <= max(data["step"]) / 2 + 1e-3  # float32 input
