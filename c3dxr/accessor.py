@@ -19,8 +19,8 @@ class C3DAccessor:
     """C3D operations on a Dataset: ``to_c3d``, ``parameter`` (in its stored shape), resampling
     (``analogs_at_point_rate``, ``points_at_analog_rate``, ``flat_analogs``), tables
     (``to_dataframe``), events and cycles (``events``, ``between``, ``around``, ``gait_cycles``,
-    ``normalize``, ``cycles``), gaps (``gaps``, ``valid_fraction``) and force platforms
-    (``platforms``)."""
+    ``normalize``, ``cycles``), gaps (``gaps``, ``valid_fraction``), force platforms
+    (``platforms``), plots (``plot``, ``plot_cycles``, ``plot_forces``) and the 3D viewer (``view``)."""
 
     def __init__(self, ds: xr.Dataset) -> None:
         self._ds = ds

@@ -4,6 +4,12 @@ tests/test_docs.py."""
 
 from __future__ import annotations
 
+import importlib.util
+import os
+import re
+import tempfile
+from pathlib import Path
+
 import c3dxr
 
 project = "c3dxr"
@@ -40,3 +46,27 @@ html_theme_options = {
     "show_toc_level": 2,
 }
 html_static_path: list[str] = []
+
+
+def sample_viewer() -> list[str]:
+    """The trial of _walk.md exported as walk-viewer.html, copied beside the pages (viewing.md
+    links to it); nothing when plotly is not installed."""
+    if importlib.util.find_spec("plotly") is None:
+        return []
+    folder = Path(tempfile.mkdtemp(prefix="c3dxr-docs-viewer-"))
+    code = re.search(r"```python\n(.*?)```", (Path(__file__).parent / "_walk.md").read_text(), re.S)[1]
+    here = os.getcwd()
+    os.chdir(folder)
+    try:
+        exec(compile(code, "_walk.md", "exec"), {"__name__": "docs_walk"})
+        ds = c3dxr.open_dataset("walk.c3d")
+        links = [("LASI", "RASI"), ("LASI", "LHEE"), ("RASI", "RHEE")]
+        ds.c3d.view(links=links, title="walk.c3d").save("walk-viewer.html")
+        ds.close()
+        os.remove("walk.c3d")
+    finally:
+        os.chdir(here)
+    return [str(folder)]
+
+
+html_extra_path = sample_viewer()

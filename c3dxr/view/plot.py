@@ -79,8 +79,8 @@ def point_units(ds: xr.Dataset, label: str) -> str:
             return units
     if kind in POINT_KINDS:
         return POINT_KINDS[kind][1]
-    units = _strings(ds.attrs.get("POINT:UNITS")) or _strings(ds["points"].attrs.get("units"))
-    return units[0] if units else ""
+    lengths = _strings(ds.attrs.get("POINT:UNITS")) or _strings(ds["points"].attrs.get("units"))
+    return lengths[0] if lengths else ""
 
 
 def _channel_units(ds: xr.Dataset, label: str) -> str:

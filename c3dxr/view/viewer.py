@@ -114,7 +114,7 @@ def quantize(points: np.ndarray, resolution: float | None = None) -> tuple[np.nd
         within ``step / 2`` of the original.
     """
     values = np.asarray(points, np.float64)
-    missing = np.isnan(values).any(axis=-1)
+    missing: np.ndarray = np.asarray(np.isnan(values).any(axis=-1))
     finite = values[~missing]
     low = finite.min(axis=0) if finite.size else np.zeros(3)
     high = finite.max(axis=0) if finite.size else np.ones(3)

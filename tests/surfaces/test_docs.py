@@ -65,6 +65,7 @@ def test_pages_are_found() -> None:
         "writing",
         "analysis",
         "many-trials",
+        "viewing",
         "cli",
         "format",
         "comparison",
@@ -134,4 +135,6 @@ def test_strict_build(tmp_path: Path) -> None:
     for page in PAGES:
         assert (out / f"{page.stem}.html").is_file()
     assert "C3DAccessor.platforms" in (out / "api.html").read_text()
+    if importlib.util.find_spec("plotly") is not None:  # the viewing page's exported sample viewer
+        assert (out / "walk-viewer.html").stat().st_size > 1_000_000
     shutil.rmtree(out)
