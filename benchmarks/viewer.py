@@ -2,7 +2,7 @@
 """The 3D viewer's page for the benchmark trial: its size, the time to build it, the time to its
 first frame in headless Chromium, and how many frames a second it draws while playing.
 
-    python benchmarks/viewer.py [--smoke] [--play SECONDS] [--out DIR]
+    python benchmarks/viewer.py [--smoke] [--play SECONDS] [--loads N] [--out DIR]
 
 The trial is run.py's synthetic walk (100 markers x 20 000 frames at 100 Hz, 32 analog channels
 x 10 subsamples; --smoke: 500 frames) with two type-2 force plates on its first twelve channels,
@@ -13,7 +13,7 @@ so that the page carries ground reaction vectors too.  Printed:
 * ``ds.c3d.view()`` time (median of 3, the Dataset loaded beforehand) and ``save``;
 * in Debian's Chromium (headless, software WebGL: the CI machine has no GPU), the time from
   navigation start to the first frame drawn (``performance.now()`` at the end of the first
-  ``Plotly.newPlot``; decoding the data included), median of 3 fresh page loads;
+  ``Plotly.newPlot``; decoding the data included), median of ``--loads`` fresh page loads (3);
 * then playing at 1x for ``--play`` seconds: frames drawn per second, the frames the clock
   advanced per second (the recording's rate when playback keeps up with the clock), and the
   JavaScript time of one frame's update (``Plotly.restyle``), which bounds the frame rate even
@@ -74,6 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--smoke", action="store_true", help="500 frames: seconds, to check the script runs")
     parser.add_argument("--play", type=float, default=10.0, help="seconds of playback measured (default 10)")
+    parser.add_argument("--loads", type=int, default=3, help="page loads timed to the first frame (default 3)")
     parser.add_argument("--out", type=Path, help="folder to write viewer.json into")
     args = parser.parse_args(argv)
     layout = (SMOKE if args.smoke else FULL)["trial"]
@@ -108,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         with browser:
             firsts = []
-            for _ in range(3):
+            for _ in range(args.loads):
                 browser.open(Path("/dev/null"))  # a fresh page load each time
                 browser.open(page)
                 browser.wait_for("window.c3dxrViewer && (window.c3dxrViewer.ready || window.c3dxrViewer.error)", 120)

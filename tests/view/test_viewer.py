@@ -18,6 +18,8 @@ It skips, with the reason, where Chromium is absent or cannot start.
 from __future__ import annotations
 
 import io
+import json
+import subprocess
 import sys
 import zlib
 from base64 import b64decode
@@ -237,3 +239,14 @@ def test_play_pause_and_labels(page) -> None:
     page.click(left + width / 2, middle)
     page.wait_for("document.getElementById('c3dxr-scene').data[0].mode === 'markers+text'")
     assert page.errors == []
+
+
+def test_benchmark_smoke_run(tmp_path: Path) -> None:
+    """benchmarks/viewer.py still runs (500 frames, one page load, half a second of playback); its figures are not checked."""
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "viewer.py"
+    command = [sys.executable, str(script), "--smoke", "--play", "0.5", "--loads", "1", "--out", str(tmp_path)]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-4000:]
+    figures = json.loads((tmp_path / "viewer.json").read_text())
+    assert figures["frames"] == 500 and figures["parts_bytes"]["plotly.js"] > 1_000_000
+    assert "page:" in result.stdout and ("time to first frame" in result.stdout or "skipped" in result.stdout)
