@@ -209,12 +209,15 @@ def payload(
     Raises
     ------
     C3DError
-        No ``points`` variable of the design's shape.
+        No ``points`` variable of the design's shape, or no frame; unusable FORCE_PLATFORM
+        parameters (see :func:`c3dxr.analysis.forceplate.forces`).
     KeyError
         A link naming a point the Dataset lacks.
     """
     if "points" not in ds or ds["points"].dims != ("frame", "point", "axis"):
         raise C3DError("the viewer needs a `points` variable (frame, point, axis)")
+    if ds.sizes["frame"] == 0:
+        raise C3DError("the viewer needs at least one frame; this Dataset has none")
     if up not in UP_AXES:
         raise ValueError(f"up must be one of {UP_AXES}, not {up!r}")
     markers = ds["points"]
@@ -230,7 +233,7 @@ def payload(
         "title": title or str(ds.encoding.get("source", "")) or "C3D trial",
         "rate": point_rate(ds),
         "frames": np.asarray(ds["frame"].values, np.int64).tolist(),
-        "time0": float(ds["time"].values[0]) if ds.sizes["frame"] else 0.0,
+        "time0": float(ds["time"].values[0]) if "time" in ds.coords else 0.0,
         "labels": labels,
         "units": units,
         "up": up,

@@ -21,6 +21,7 @@ import io
 import json
 import subprocess
 import sys
+import time
 import zlib
 from base64 import b64decode
 from pathlib import Path
@@ -28,6 +29,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from c3dxr import C3DError
 from c3dxr.cli import main
 from c3dxr.view.viewer import MISSING, payload, quantize, second_differences
 from tests.support.browser import start_browser
@@ -120,6 +122,13 @@ def test_bad_links_and_axes(trial) -> None:
         payload(trial, links=[("LASI", "XYZ")])
     with pytest.raises(ValueError, match="up must be"):
         payload(trial, up="w")
+
+
+def test_no_frames_or_no_points(trial) -> None:
+    with pytest.raises(C3DError, match="at least one frame"):
+        payload(trial.isel(frame=slice(0, 0)))
+    with pytest.raises(C3DError, match="needs a `points` variable"):
+        payload(trial.drop_vars("points"))
 
 
 def test_links_from_the_dataset(trial) -> None:
@@ -250,3 +259,25 @@ def test_benchmark_smoke_run(tmp_path: Path) -> None:
     figures = json.loads((tmp_path / "viewer.json").read_text())
     assert figures["frames"] == 500 and figures["parts_bytes"]["plotly.js"] > 1_000_000
     assert "page:" in result.stdout and ("time to first frame" in result.stdout or "skipped" in result.stdout)
+
+
+def test_notebook_iframe_runs(trial, tmp_path: Path) -> None:
+    """What a notebook shows (``_repr_html_``: the page in a sandboxed srcdoc iframe) draws the
+    markers and the plate: its pixels appear in the host page's screenshot."""
+    host = tmp_path / "notebook.html"
+    host.write_text(
+        f"<!DOCTYPE html><html><body style='margin:0'>{trial.c3d.view(height=600)._repr_html_()}</body></html>"
+    )
+    browser, reason = start_browser(width=900, height=650)
+    if browser is None:
+        pytest.skip(reason)
+    with browser:
+        browser.open(host)
+        for _ in range(120):  # up to a minute: the frame's script is not reachable from the host page
+            png = browser.screenshot()
+            if len(pixels(png, MARKER_RGB)) > 20 and len(pixels(png, PLATE_RGB)) > 40:
+                break
+            time.sleep(0.5)
+        else:
+            pytest.fail("the notebook view drew no markers or no plate in a minute")
+        assert browser.errors == []
