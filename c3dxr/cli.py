@@ -425,7 +425,7 @@ def cmd_view(args: argparse.Namespace) -> int:
         viewer = view(ds, links=args.link or None, up=args.up, title=args.file.name)
     except KeyError as error:
         raise CLIError(f"{args.file}: {error.args[0]}") from None
-    viewer.save(out)
+    viewer.save(out, overwrite=args.overwrite)
     _report_repairs(repairs)
     _say(f"{out}: {viewer.size / 2**20:.1f} MiB")
     return 0

@@ -61,21 +61,32 @@ class Viewer:
         self.html = page
         self.height = height
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
+    def save(self, path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
         """Write the page as one HTML file, which works offline.
 
         Parameters
         ----------
         path
-            Where to write it (replaced when it exists).
+            Where to write it.
+        overwrite
+            Replace an existing file (written beside it first, then renamed over it).
 
         Returns
         -------
         pathlib.Path
             The path written.
+
+        Raises
+        ------
+        FileExistsError
+            The file exists and ``overwrite`` is false.
         """
         target = Path(path)
-        target.write_text(self.html, encoding="utf-8")
+        if target.exists() and not overwrite:
+            raise FileExistsError(f"{target} exists; pass overwrite=True to replace it")
+        partial = target.with_name(f".{target.name}.partial")
+        partial.write_text(self.html, encoding="utf-8")
+        os.replace(partial, target)
         return target
 
     @property

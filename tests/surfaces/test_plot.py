@@ -1,12 +1,12 @@
 """Quick plots (c3dxr.view.plot) on the generated walking trial (tests/support/walking.py).
 
-Each figure is compared with a reference PNG stored in ``tests/view/reference`` (made by this
+Each figure is compared with a reference PNG stored in ``tests/surfaces/plot_reference`` (made by this
 project from these same calls), by matplotlib's image comparison (RMS of the pixel differences,
 ``TOLERANCE`` on the 0-255 scale: it absorbs anti-aliasing differences between matplotlib and
 FreeType versions, not a moved line).  The references are small (4 x 3 inches at 50 dpi).
 Regenerate them after a deliberate change of the plots with
 
-    C3DXR_REGENERATE_REFERENCES=1 python -m pytest -q tests/view/test_plot.py
+    C3DXR_REGENERATE_REFERENCES=1 python -m pytest -q tests/surfaces/test_plot.py
 
 (the tests then write the references and skip), and look at them before committing.
 
@@ -32,7 +32,7 @@ from matplotlib.testing.compare import compare_images  # noqa: E402
 
 from tests.support.walking import PEAK, PLATE_CENTRE, STANCE, WALK, walking_trial  # noqa: E402
 
-REFERENCES = Path(__file__).parent / "reference"
+REFERENCES = Path(__file__).parent / "plot_reference"
 REGENERATE = os.environ.get("C3DXR_REGENERATE_REFERENCES") == "1"
 TOLERANCE = 6.0  # RMS, 0-255 scale
 DPI = 50

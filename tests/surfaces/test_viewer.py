@@ -149,6 +149,12 @@ def test_page_and_notebook_view(trial, tmp_path: Path) -> None:
     assert not [k for k in ("title", "plotly", "data", "viewer") if "{{" + k + "}}" in text]  # every part filled in
     assert viewer.size == path.stat().st_size
     assert '<iframe srcdoc="&lt;!DOCTYPE html&gt;' in viewer._repr_html_()
+    with pytest.raises(FileExistsError, match="overwrite=True"):
+        viewer.save(path)
+    path.write_text("old")
+    assert viewer.save(path, overwrite=True).read_text() == text and sorted(p.name for p in tmp_path.iterdir()) == [
+        "trial.html"
+    ]
 
 
 def test_cli_view(trial, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
