@@ -7,10 +7,11 @@ needs no network.
 What the page holds (docs/viewing.md §3): the markers' coordinates as 16-bit steps of a grid
 (per axis: ``low + step × (q + 32767)``, ``q = -32768`` for a missing marker; the step is the
 largest range over 16 000 unless ``resolution`` is given), as second differences along the
-frames, the two bytes of each value split into two planes, deflated (zlib) and base64-encoded; the ground reaction vectors at the point rate (float32, deflated); plates'
-outlines, links, events and labels as JSON.  The browser inflates the data with its own
-``DecompressionStream`` and draws one frame at a time: no frame is ever encoded as JSON, and the
-page of 100 markers x 20 000 frames stays a few megabytes besides plotly.js.
+frames, the two bytes of each value split into two planes, deflated (zlib) and base64-encoded;
+the ground reaction vectors at the point rate (float32, deflated); plates' outlines, links,
+events and labels as JSON.  The browser inflates the data with its own ``DecompressionStream``
+and draws one frame at a time: no frame is ever encoded as JSON, and the data of 100 markers x
+20 000 frames takes 6.4 MiB of the page besides plotly.js (docs/viewing.md §4).
 """
 
 from __future__ import annotations
