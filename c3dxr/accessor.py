@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 import xarray as xr
 
 from ._model.attributes import LAYOUT_ATTR
-from .error import C3DError
+from .error import C3DError, ErrorPolicy
 
 
 @xr.register_dataset_accessor("c3d")
@@ -137,6 +138,289 @@ class C3DAccessor:
         from .analysis.forceplate import forces
 
         return forces(self._ds, **kwargs)
+
+    # -- filters (c3dxr.analysis.filter) -------------------------------------------------
+
+    def lowpass(
+        self,
+        cutoff: float,
+        *,
+        variable: str = "points",
+        channels: str | Sequence[str] | None = None,
+        order: int = 2,
+        zero_lag: bool = True,
+        correct: bool = True,
+        min_length: int | None = None,
+        errors: ErrorPolicy = "warn",
+    ) -> xr.Dataset:
+        """A low-pass Butterworth filter, zero lag, each valid segment on its own.
+
+        Parameters
+        ----------
+        cutoff : float
+            The cutoff in Hz: the two passes' gain there is 1/√2 with ``correct=True``.
+        variable : str
+            ``"points"`` (at POINT:RATE) or ``"analogs"`` (at ANALOG:RATE, the flat series).
+        channels : str or sequence of str, optional
+            The analog channels to filter, by label (default: all).
+        order : int
+            The order of one pass.
+        zero_lag : bool
+            Forward and backward (default), or forward only.
+        correct : bool
+            Design each pass at the cutoff corrected for two passes.
+        min_length : int, optional
+            The shortest segment filtered; shorter ones become NaN and are reported.
+        errors : {"raise", "warn", "ignore"}
+            What to do about segments too short to filter.
+
+        Returns
+        -------
+        xarray.Dataset
+            A copy with ``variable`` filtered: see :func:`c3dxr.analysis.filter.filter_dataset`.
+        """
+        from .analysis.filter import filter_dataset
+
+        return filter_dataset(
+            self._ds,
+            cutoff,
+            btype="lowpass",
+            variable=variable,
+            channels=channels,
+            order=order,
+            zero_lag=zero_lag,
+            correct=correct,
+            min_length=min_length,
+            errors=errors,
+        )
+
+    def highpass(
+        self,
+        cutoff: float,
+        *,
+        variable: str = "points",
+        channels: str | Sequence[str] | None = None,
+        order: int = 2,
+        zero_lag: bool = True,
+        correct: bool = True,
+        min_length: int | None = None,
+        errors: ErrorPolicy = "warn",
+    ) -> xr.Dataset:
+        """A high-pass Butterworth filter; the parameters are those of :meth:`lowpass`.
+
+        Returns
+        -------
+        xarray.Dataset
+            A copy with ``variable`` filtered: see :func:`c3dxr.analysis.filter.filter_dataset`.
+        """
+        from .analysis.filter import filter_dataset
+
+        return filter_dataset(
+            self._ds,
+            cutoff,
+            btype="highpass",
+            variable=variable,
+            channels=channels,
+            order=order,
+            zero_lag=zero_lag,
+            correct=correct,
+            min_length=min_length,
+            errors=errors,
+        )
+
+    def bandpass(
+        self,
+        band: tuple[float, float],
+        *,
+        variable: str = "analogs",
+        channels: str | Sequence[str] | None = None,
+        order: int = 2,
+        zero_lag: bool = True,
+        correct: bool = True,
+        min_length: int | None = None,
+        errors: ErrorPolicy = "warn",
+    ) -> xr.Dataset:
+        """A band-pass Butterworth filter on ``band = (low, high)`` Hz; the other parameters are
+        those of :meth:`lowpass` (``variable`` defaults to ``"analogs"``).
+
+        Returns
+        -------
+        xarray.Dataset
+            A copy with ``variable`` filtered: see :func:`c3dxr.analysis.filter.filter_dataset`.
+        """
+        from .analysis.filter import filter_dataset
+
+        return filter_dataset(
+            self._ds,
+            band,
+            btype="bandpass",
+            variable=variable,
+            channels=channels,
+            order=order,
+            zero_lag=zero_lag,
+            correct=correct,
+            min_length=min_length,
+            errors=errors,
+        )
+
+    # -- gap filling (c3dxr.analysis.fill) ------------------------------------------------
+
+    def fill_gaps(
+        self,
+        *,
+        method: str = "linear",
+        max_gap: int | None = 10,
+        edges: bool = False,
+        points: str | Sequence[str] | None = None,
+        donor: str | Mapping[str, str] | None = None,
+        cluster: Sequence[str] | None = None,
+        errors: ErrorPolicy = "warn",
+    ) -> xr.Dataset:
+        """Fill the marker gaps of at most ``max_gap`` frames.
+
+        Parameters
+        ----------
+        method : {"linear", "cubic", "pattern", "rigid"}
+            Interpolation (a line, a cubic spline), a donor marker's motion, or a rigid cluster.
+        max_gap : int or None
+            The longest gap filled, in frames (None: all).
+        edges : bool
+            Also fill the gaps at the first or last frame.
+        points : str or sequence of str, optional
+            The points to fill (default: all; the cluster for ``"rigid"``).
+        donor : str or mapping of str to str, optional
+            The donor for ``"pattern"`` (one, or one per point).
+        cluster : sequence of str, optional
+            The markers of one rigid segment for ``"rigid"``.
+        errors : {"raise", "warn", "ignore"}
+            What to do about short gaps that could not be filled.
+
+        Returns
+        -------
+        xarray.Dataset
+            A copy with the gaps filled and ``points_filled`` marking them; see
+            :func:`c3dxr.analysis.fill.fill_gaps` (and what :func:`c3dxr.to_c3d` writes).
+        """
+        from .analysis.fill import fill_gaps
+
+        return fill_gaps(
+            self._ds,
+            method=method,  # type: ignore[arg-type]
+            max_gap=max_gap,
+            edges=edges,
+            points=points,
+            donor=donor,
+            cluster=cluster,
+            errors=errors,
+        )
+
+    # -- EMG (c3dxr.analysis.emg) ---------------------------------------------------------
+
+    def emg_rectify(self, channels: str | Sequence[str]) -> xr.Dataset:
+        """The chosen analog channels rectified (absolute value): :func:`c3dxr.analysis.emg.rectify`.
+
+        Parameters
+        ----------
+        channels : str or sequence of str
+            The EMG channels, by label.
+
+        Returns
+        -------
+        xarray.Dataset
+            A copy with those channels rectified.
+        """
+        from .analysis.emg import rectify
+
+        return rectify(self._ds, channels)
+
+    def emg_envelope(
+        self,
+        channels: str | Sequence[str],
+        *,
+        band: tuple[float, float] | None = (20.0, 450.0),
+        cutoff: float = 6.0,
+        order: int = 2,
+        correct: bool = True,
+        min_length: int | None = None,
+        errors: ErrorPolicy = "warn",
+    ) -> xr.Dataset:
+        """The linear envelope of the chosen channels: band-pass, rectify, low-pass.
+
+        Parameters
+        ----------
+        channels : str or sequence of str
+            The EMG channels, by label.
+        band : (float, float) or None
+            The band-pass edges in Hz (None: no band-pass).
+        cutoff : float
+            The envelope's low-pass cutoff in Hz.
+        order, correct, min_length, errors
+            As :meth:`lowpass`.
+
+        Returns
+        -------
+        xarray.Dataset
+            A copy with the envelopes: :func:`c3dxr.analysis.emg.envelope`.
+        """
+        from .analysis.emg import envelope
+
+        return envelope(
+            self._ds,
+            channels,
+            band=band,
+            cutoff=cutoff,
+            order=order,
+            correct=correct,
+            min_length=min_length,
+            errors=errors,
+        )
+
+    def emg_rms(self, channels: str | Sequence[str], *, window: float = 0.05) -> xr.Dataset:
+        """The root mean square of the chosen channels in a centred window of ``window`` seconds.
+
+        Parameters
+        ----------
+        channels : str or sequence of str
+            The EMG channels, by label.
+        window : float
+            The window in seconds.
+
+        Returns
+        -------
+        xarray.Dataset
+            A copy with the moving RMS: :func:`c3dxr.analysis.emg.moving_rms`.
+        """
+        from .analysis.emg import moving_rms
+
+        return moving_rms(self._ds, channels, window=window)
+
+    def emg_normalize(
+        self,
+        channels: str | Sequence[str],
+        *,
+        reference: xr.Dataset | float | Mapping[str, float] | None = None,
+        scale: float = 100.0,
+    ) -> xr.Dataset:
+        """The chosen channels as a percentage (``scale``) of a reference.
+
+        Parameters
+        ----------
+        channels : str or sequence of str
+            The EMG channels, by label.
+        reference : xarray.Dataset, float, mapping or None
+            None: each channel's maximum in this Dataset; a Dataset (an MVC trial processed
+            the same way): its maxima; a number or a mapping channel → number.
+        scale : float
+            The reference's value in the result.
+
+        Returns
+        -------
+        xarray.Dataset
+            A copy with those channels normalised: :func:`c3dxr.analysis.emg.normalize`.
+        """
+        from .analysis.emg import normalize
+
+        return normalize(self._ds, channels, reference=reference, scale=scale)
 
     def _layout(self) -> list[dict[str, Any]]:
         raw = self._ds.attrs.get(LAYOUT_ATTR)

@@ -22,6 +22,27 @@ def missing(ds: xr.Dataset, variable: str = "points") -> xr.DataArray:
     return da.isnull().any("axis") if "axis" in da.dims else da.isnull()
 
 
+def runs(flags: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The runs of consecutive True values along the last axis of a 2-D boolean array.
+
+    Parameters
+    ----------
+    flags : numpy.ndarray
+        (series, sample) booleans.
+
+    Returns
+    -------
+    series, start, stop : numpy.ndarray
+        One entry per run, sorted by series, then by start: the row, the first sample of the
+        run and one past its last (so ``stop - start`` is its length).
+    """
+    flags = np.asarray(flags, dtype=bool)
+    edges = np.diff(np.pad(flags.astype(np.int8), ((0, 0), (1, 1))), axis=1)  # +1 where a run starts, -1 after it ends
+    series, start = np.nonzero(edges == 1)  # row-major: by series, then by sample
+    _, stop = np.nonzero(edges == -1)  # one past the last sample of the run, paired in the same order
+    return series, start, stop
+
+
 def gaps(ds: xr.Dataset, variable: str = "points", *, min_length: int = 1) -> pd.DataFrame:
     """The missing segments: one row per run of consecutive missing frames of a point.
 
@@ -33,9 +54,7 @@ def gaps(ds: xr.Dataset, variable: str = "points", *, min_length: int = 1) -> pd
     n_points, n_frames = gone.shape
     frames = np.asarray(ds["frame"].values, dtype=np.int64)
     time = np.asarray(ds["time"].values, dtype=np.float64) if "time" in ds.coords else np.full(n_frames, np.nan)
-    edges = np.diff(np.pad(gone.astype(np.int8), ((0, 0), (1, 1))), axis=1)  # +1 where a run starts, -1 after it ends
-    point_index, start = np.nonzero(edges == 1)  # row-major: by point, then by frame
-    _, stop = np.nonzero(edges == -1)  # one past the last missing frame, paired in the same order
+    point_index, start, stop = runs(gone)
     length = stop - start
     keep = length >= min_length
     point_index, start, stop, length = point_index[keep], start[keep], stop[keep], length[keep]
