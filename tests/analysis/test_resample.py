@@ -299,3 +299,16 @@ def test_corpus_points_at_analog_rate(row: dict[str, str]) -> None:
         expected = np.interp(st, t, np.where(gone, 0.0, column))
         expected[(np.interp(st, t, gone.astype(float)) > 0) | ~inside] = np.nan
         np.testing.assert_allclose(got[:, k], expected, rtol=1e-6, atol=1e-3, err_msg=f"column {k}")
+
+
+@pytest.mark.parametrize(
+    ("cutoff", "rate", "taps"), [(40.0, 1000.0, 275), (0.4 * 60, 1080.0, 495), (10.0, 100.0, 1), (5.0, 200.0, 31)]
+)
+def test_lowpass_kernel_is_scipys_windowed_sinc(cutoff: float, rate: float, taps: int) -> None:
+    """The anti-alias kernel, written in numpy so that resampling needs no scipy, is scipy's
+    own design: firwin with a Blackman window (a windowed sinc scaled to unit gain at 0 Hz),
+    for the taps and cutoffs analogs_at_point_rate chooses (275 at 1000 / 100 Hz, 495 at
+    1080 / 60 Hz) and others."""
+    signal = pytest.importorskip("scipy.signal")
+    expected = signal.firwin(taps, cutoff, window="blackman", fs=rate)
+    np.testing.assert_allclose(resample.lowpass_kernel(cutoff, rate, taps), expected, rtol=0, atol=1e-15)
