@@ -290,7 +290,7 @@ def _rigid(
     frames = [f for f in (before, after) if f is not None]
     if not frames:
         return None, "the point has no valid frame"
-    span = slice(min(frames), max(frames) + 1)
+    span = slice(min(start, *frames), max(stop, *(f + 1 for f in frames)))  # the gap and its references
     usable = [m for m in others if not gone[span, m].any()]
     if len(usable) < RIGID_MARKERS:
         return None, f"{len(usable)} cluster markers present throughout (need {RIGID_MARKERS})"
