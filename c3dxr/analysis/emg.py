@@ -54,7 +54,7 @@ def rectify(ds: xr.Dataset, channels: str | Sequence[str]) -> xr.Dataset:
         An unknown channel, or no ``analogs``.
     """
     da, chosen = _channels(ds, channels)
-    return ds.assign({VARIABLE: replace_channels(da, abs(da.sel(channel=chosen)))})
+    return ds.assign({VARIABLE: replace_channels(da, abs(da.sel(channel=chosen)), "rectified")})
 
 
 def envelope(
@@ -164,8 +164,8 @@ def moving_rms(ds: xr.Dataset, channels: str | Sequence[str], *, window: float =
     n = window_samples(window, analog_rate(ds))
     part = da.sel(channel=chosen)
     rms = along_series(part, lambda x: moving_rms_values(x, n), series_dims(part))
-    rms.attrs["moving_rms_window"] = f"{n} samples ({n / analog_rate(ds):g} s)"
-    return ds.assign({VARIABLE: replace_channels(da, rms)})
+    step = f"moving RMS over {n} samples ({n / analog_rate(ds):g} s)"
+    return ds.assign({VARIABLE: replace_channels(da, rms, step)})
 
 
 def normalize(
@@ -224,7 +224,8 @@ def normalize(
         where = np.asarray(ref["channel"].broadcast_like(ref).values)[bad].tolist()
         raise C3DError(f"the reference of channel(s) {sorted(set(where))} is 0, negative or NaN: cannot normalise")
     normalised = part / ref * scale
-    out = ds.assign({VARIABLE: replace_channels(da, normalised.assign_attrs(normalised_to=_describe(reference)))})
+    step = f"normalised to {_describe(reference)} ({scale:g})"
+    out = ds.assign({VARIABLE: replace_channels(da, normalised, step)})
     if "units" in ds.coords and ds["units"].dims == ("channel",):
         units = np.asarray(ds["units"].values, dtype=object)
         units[np.isin(ds["channel"].values, chosen)] = "%" if scale == 100 else f"1/{scale:g}"

@@ -28,11 +28,12 @@ series (``frame`` then ``subsample``, the order of the samples in time) at ANALO
   segment's first sample (``sosfilt_zi``), so a trajectory far from 0 has no start transient.
 
 Values are computed in float64 and returned in the input's precision (float32 stays float32).
+Each step is described in the variable's ``processing`` attribute (:func:`with_step`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Hashable, Sequence
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from typing import Any, Literal
 
 import numpy as np
@@ -49,6 +50,8 @@ Cutoff = float | tuple[float, float]
 
 #: How many short segments a report names before it counts the rest.
 NAMED = 5
+#: The attribute that lists the processing steps applied to a variable.
+PROCESSING = "processing"
 
 
 # -- design ---------------------------------------------------------------------------------
@@ -358,8 +361,8 @@ def butterworth(
     Returns
     -------
     xarray.DataArray
-        The filtered data, same dimensions, coordinates and precision; the attributes gain
-        ``filter`` (a description of what was done).
+        The filtered data, same dimensions, coordinates and precision; the ``processing``
+        attribute gains a description of the filter (:func:`with_step`).
 
     Raises
     ------
@@ -384,10 +387,22 @@ def butterworth(
         return filtered
 
     out = along_series(da, apply, dims)
+    out.attrs = with_step(da.attrs, describe(cutoff, fs, btype=btype, order=order, zero_lag=zero_lag, correct=correct))
+    return out
+
+
+def describe(cutoff: Cutoff, rate: float, *, btype: str, order: int, zero_lag: bool, correct: bool) -> str:
+    """A filter in words, for the ``processing`` attribute."""
     passes = "forward and backward" if zero_lag else "forward"
     corrected = " (two-pass cutoff correction)" if correct and zero_lag else ""
-    out.attrs["filter"] = f"Butterworth {btype} {cutoff!r} Hz{corrected}, order {order}, {passes}, at {fs:g} Hz"
-    return out
+    return f"Butterworth {btype} {cutoff!r} Hz{corrected}, order {order}, {passes}, at {rate:g} Hz"
+
+
+def with_step(attrs: Mapping[str, Any], step: str) -> dict[str, Any]:
+    """``attrs`` with ``step`` appended to the ``processing`` attribute (steps joined by "; ",
+    a string so that netCDF keeps it)."""
+    done = attrs.get(PROCESSING)
+    return {**attrs, PROCESSING: f"{done}; {step}" if done else step}
 
 
 def filter_dataset(
@@ -444,7 +459,8 @@ def filter_dataset(
         return ds.assign({variable: butterworth(da, cutoff, **options)})
     selected = select_channels(da, channels)
     filtered = butterworth(da.sel(channel=selected), cutoff, **options)
-    return ds.assign({variable: replace_channels(da, filtered)})
+    step = describe(cutoff, fs, btype=btype, order=order, zero_lag=zero_lag, correct=correct)
+    return ds.assign({variable: replace_channels(da, filtered, step)})
 
 
 def select_channels(da: xr.DataArray, channels: str | Sequence[str]) -> list[Hashable]:
@@ -465,11 +481,16 @@ def select_channels(da: xr.DataArray, channels: str | Sequence[str]) -> list[Has
     return wanted
 
 
-def replace_channels(da: xr.DataArray, part: xr.DataArray) -> xr.DataArray:
-    """``da`` with the channels of ``part`` replaced by its values (lazy for dask)."""
-    chosen = da["channel"].isin(part["channel"].values)
-    merged = xr.where(chosen, part.reindex(channel=da["channel"]), da, keep_attrs=True)
-    merged.attrs = {**da.attrs, **part.attrs}
+def replace_channels(da: xr.DataArray, part: xr.DataArray, step: str) -> xr.DataArray:
+    """``da`` with the channels of ``part`` replaced by its values (lazy for dask), and
+    ``step`` with those channels' labels added to its ``processing`` attribute (unless
+    ``part`` has no channel: then ``da`` is returned as it is)."""
+    labels = part["channel"].values.tolist()
+    if not labels:
+        return da
+    chosen = da["channel"].isin(labels)
+    merged = xr.where(chosen, part.reindex(channel=da["channel"]), da)
+    merged.attrs = with_step(da.attrs, f"{step} on {', '.join(map(str, labels))}")
     return merged.transpose(*da.dims).astype(np.result_type(da.dtype, part.dtype), copy=False)
 
 

@@ -163,3 +163,22 @@ def test_corpus_emg_envelopes() -> None:
     expected = env / env.max(axis=0) * 100
     np.testing.assert_allclose(out.analogs.sel(channel=muscles).values.reshape(-1, 8), expected, rtol=1e-4, atol=1e-4)
     assert out.analogs.sel(channel=muscles).max().item() == pytest.approx(100, rel=1e-6)
+
+
+def test_degenerate_input() -> None:
+    """No channel, no channel chosen, an all-NaN channel, a trial shorter than the filters need:
+    a defined result or a clear error."""
+    empty = _trial(np.zeros((10, SUB, 0)), [])
+    assert empty.c3d.emg_envelope([]).analogs.shape == (10, SUB, 0)
+    assert empty.c3d.emg_rms([]).analogs.shape == (10, SUB, 0)
+    assert empty.c3d.emg_normalize([]).analogs.shape == (10, SUB, 0)
+    ds = _trial(_bursts(50), ["EMG", "Fz"])
+    xr.testing.assert_identical(ds.c3d.emg_envelope([]), ds)
+    lost = _trial(np.full((50, SUB, 1), np.nan), ["EMG"])
+    assert np.isnan(lost.c3d.emg_envelope("EMG").analogs).all()  # no segment: nothing to report
+    assert np.isnan(lost.c3d.emg_rms("EMG").analogs).all()
+    with pytest.raises(c3dxr.C3DError, match="is 0, negative or NaN"):
+        lost.c3d.emg_normalize("EMG")
+    short = _trial(_bursts(50)[:1, :10, :1], ["EMG"])  # 10 samples: fewer than the band-pass's 16
+    with pytest.warns(c3dxr.C3DWarning, match="shorter than 16 samples"):
+        assert np.isnan(short.c3d.emg_envelope("EMG").analogs).all()

@@ -197,13 +197,18 @@ def test_dataset_points_and_chosen_channels() -> None:
     sos = filt.design(6.0, RATE)
     by_hand = signal.sosfiltfilt(sos, ds.points.values.astype(np.float64), axis=0)
     np.testing.assert_allclose(out.points.values, by_hand, atol=1e-4)  # float32 of values ~100
-    assert out.points.dtype == np.float32 and "Butterworth lowpass" in out.points.attrs["filter"]
+    assert out.points.dtype == np.float32
+    assert (
+        out.points.attrs["processing"]
+        == "Butterworth lowpass 6.0 Hz (two-pass cutoff correction), order 2, forward and backward, at 100 Hz"
+    )
     xr.testing.assert_identical(out.analogs, ds.analogs)
     hp = ds.c3d.highpass(30.0, variable="analogs", channels=["A0", "A2"])
     flat = ds.analogs.values.astype(np.float64).reshape(2000, 3)
     expected = signal.sosfiltfilt(filt.design(30.0, 1000.0, btype="highpass"), flat, axis=0).reshape(200, 10, 3)
     np.testing.assert_allclose(hp.analogs.sel(channel=["A0", "A2"]).values, expected[..., [0, 2]], atol=1e-6)
     np.testing.assert_array_equal(hp.analogs.sel(channel="A1").values, ds.analogs.sel(channel="A1").values)
+    assert hp.analogs.attrs["processing"].endswith("forward and backward, at 1000 Hz on A0, A2")
     bp = ds.c3d.bandpass((20.0, 200.0), channels="A1")
     expected = signal.sosfiltfilt(filt.design((20.0, 200.0), 1000.0, btype="bandpass"), flat[:, 1])
     np.testing.assert_allclose(bp.analogs.sel(channel="A1").values.reshape(-1), expected, atol=1e-6)
