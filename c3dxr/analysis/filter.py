@@ -206,6 +206,13 @@ def filter_series(
     short : list of (int, int, int)
         The segments left NaN for being short: (series in the flattened leading axes, first
         sample, one past the last).
+
+    Raises
+    ------
+    ValueError
+        ``min_length`` below 2, or ``values`` a scalar.
+    ImportError
+        scipy is not installed (the ``analysis`` extra).
     """
     signal = scipy_module("signal")
     x = np.asarray(values, dtype=np.float64)
@@ -258,7 +265,13 @@ def filter_series(
 
 def series_dims(da: xr.DataArray, dim: str | None = None) -> tuple[str, ...]:
     """The dimensions a DataArray's series run along: ``(dim,)`` when given, else
-    ``("frame", "subsample")`` for analog data, ``("frame",)`` or ``("sample",)``."""
+    ``("frame", "subsample")`` for analog data, ``("frame",)`` or ``("sample",)``.
+
+    Raises
+    ------
+    ValueError
+        ``dim`` is not a dimension of ``da``, or ``da`` has none of frame, sample.
+    """
     if dim is not None:
         if dim not in da.dims:
             raise ValueError(f"{da.name or 'the DataArray'} has no dimension {dim!r} (it has {list(da.dims)})")
