@@ -312,3 +312,34 @@ def test_lowpass_kernel_is_scipys_windowed_sinc(cutoff: float, rate: float, taps
     signal = pytest.importorskip("scipy.signal")
     expected = signal.firwin(taps, cutoff, window="blackman", fs=rate)
     np.testing.assert_allclose(resample.lowpass_kernel(cutoff, rate, taps), expected, rtol=0, atol=1e-15)
+
+
+def test_antialias_works_without_scipy() -> None:
+    """Resampling needs no scipy: in a fresh interpreter where importing scipy fails, the
+    anti-alias filter still runs (and the filters of c3dxr.analysis.filter name the extra)."""
+    import subprocess
+    import sys
+
+    code = """
+import sys
+class NoScipy:
+    def find_spec(self, name, path=None, target=None):
+        if name == "scipy" or name.startswith("scipy."):
+            raise ImportError("scipy is blocked")
+sys.meta_path.insert(0, NoScipy())
+import numpy as np, xarray as xr
+import c3dxr
+ds = xr.Dataset({"analogs": (("frame", "subsample", "channel"), np.ones((50, 10, 1), np.float32))},
+                attrs={"POINT:RATE": 100.0, "ANALOG:RATE": 1000.0})
+out = ds.c3d.analogs_at_point_rate(antialias=True)
+assert np.allclose(out.values, 1.0), out.values
+try:
+    ds.c3d.lowpass(20.0, variable="analogs")
+except ImportError as exc:
+    assert 'pip install "c3dxr[analysis]"' in str(exc), exc
+else:
+    raise AssertionError("the filter ran without scipy")
+assert not any(m == "scipy" or m.startswith("scipy.") for m in sys.modules)
+"""
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
