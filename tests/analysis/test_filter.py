@@ -9,6 +9,8 @@ import warnings
 import numpy as np
 import pytest
 import xarray as xr
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import c3dxr
 from c3dxr.analysis import filter as filt
@@ -151,6 +153,31 @@ def test_each_segment_on_its_own() -> None:
     np.testing.assert_allclose(y5[0, 110:115], signal.sosfiltfilt(sos, x[110:115], padlen=4), atol=1e-9)
     with pytest.raises(ValueError, match="min_length must be 2"):
         filt.filter_series(series, sos, min_length=1)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    gaps=st.lists(st.tuples(st.integers(0, 119), st.integers(1, 15)), max_size=6),
+    min_length=st.integers(2, 12),
+)
+def test_any_pattern_of_gaps(gaps: list[tuple[int, int]], min_length: int) -> None:
+    """For any gaps: NaN exactly where the input is NaN or a segment is shorter than
+    min_length, and every other segment is sosfiltfilt of that segment alone (its padding cut
+    to the segment's length - 1)."""
+    sos = filt.design(6.0, RATE)
+    x = _sine(1.5, 120) * 50 + 200
+    for start, length in gaps:
+        x[start : start + length] = np.nan
+    y, short = filt.filter_series(x[None, :], sos, min_length=min_length)
+    np.testing.assert_array_equal(np.isnan(y[0]), np.isnan(x) | _short_mask(x[None, :], min_length)[0])
+    finite = np.isfinite(x)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], finite.astype(int), [0]])))
+    for start, stop in zip(edges[::2], edges[1::2], strict=True):
+        if stop - start >= min_length:
+            expected = signal.sosfiltfilt(sos, x[start:stop], padlen=min(9, stop - start - 1))
+            np.testing.assert_allclose(y[0, start:stop], expected, atol=1e-9)
+        else:
+            assert (0, start, stop) in short
 
 
 def _short_mask(series: np.ndarray, shortest: int) -> np.ndarray:
