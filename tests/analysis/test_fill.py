@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import c3dxr
 from tests.support.corpus import corpus_rows, open_corpus
@@ -95,6 +97,42 @@ def test_max_gap_and_edges() -> None:
     assert ds.c3d.fill_gaps(max_gap=0).points_filled.values.sum() == 0
     with pytest.raises(ValueError, match="max_gap must be"):
         ds.c3d.fill_gaps(max_gap=-1)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    gaps=st.lists(st.tuples(st.integers(0, 79), st.integers(1, 12)), max_size=5),
+    max_gap=st.integers(0, 12),
+)
+def test_linear_fill_of_any_gaps(gaps: list[tuple[int, int]], max_gap: int) -> None:
+    """For any gaps: exactly the interior runs of at most max_gap missing frames are filled,
+    with np.interp's values; the measured frames and the other gaps are left as they were."""
+    x = _smooth(80)
+    for start, length in gaps:
+        x[start : start + length] = np.nan
+    out = _trial(x).c3d.fill_gaps(max_gap=max_gap)
+    gone = np.isnan(x[:, 0, 0])
+    expected_mask = np.zeros(80, bool)
+    k = 0
+    while k < 80:  # the runs of missing frames, by a loop
+        if gone[k]:
+            end = k
+            while end < 80 and gone[end]:
+                end += 1
+            expected_mask[k:end] = 0 < k and end < 80 and end - k <= max_gap
+            k = end
+        else:
+            k += 1
+    np.testing.assert_array_equal(out.points_filled.values[:, 0], expected_mask)
+    stored = x.astype(np.float32).astype(np.float64)[:, 0]
+    frames = np.arange(80)
+    for axis in range(3):
+        values = out.points.values[:, 0, axis]
+        if expected_mask.any():
+            by_hand = np.interp(frames[expected_mask], frames[~gone], stored[~gone, axis])
+            np.testing.assert_allclose(values[expected_mask], by_hand, atol=1e-3)
+        np.testing.assert_array_equal(np.isnan(values), gone & ~expected_mask)
+        np.testing.assert_array_equal(values[~gone], x[~gone, 0, axis].astype(np.float32))
 
 
 def test_pattern_fill_follows_the_donor() -> None:
