@@ -11,8 +11,9 @@ series (``frame`` then ``subsample``, the order of the samples in time) at ANALO
   pass; zero lag (the default) runs the filter forward and backward (``sosfiltfilt``), which
   squares its gain and doubles its order.
 - **Cutoff correction**: two passes put the cutoff's gain at 1/2 instead of 1/√2, so
-  biomechanics texts (Winter, *Biomechanics and Motor Control of Human Movement*, §3.4.4.3)
-  design each pass at a corrected cutoff whose two-pass gain at the requested cutoff is 1/√2.
+  biomechanics texts (Winter, *Biomechanics and Motor Control of Human Movement*; Robertson
+  and Dowling, "Design and responses of Butterworth and critically damped digital filters",
+  J. Electromyogr. Kinesiol. 2003) design each pass at a corrected cutoff whose two-pass gain at the requested cutoff is 1/√2.
   With ``C = (2^(1/passes) - 1)^(1/(2·order))`` and the prewarped ``w = tan(π·f/rate)``: a
   low-pass is designed at ``w / C``, a high-pass at ``w · C``, and a band-pass keeps the centre
   ``w_low · w_high`` and widens the band ``w_high - w_low`` by ``1 / C`` (for scipy's
