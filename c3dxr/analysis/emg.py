@@ -108,8 +108,25 @@ def envelope(
 
 
 def window_samples(window: float, rate: float) -> int:
-    """The odd number of samples of a centred window of ``window`` seconds at ``rate`` Hz
-    (the nearest, rounded up to odd; at least 1)."""
+    """The odd number of samples of a centred window of ``window`` seconds at ``rate`` Hz.
+
+    Parameters
+    ----------
+    window : float
+        The window in seconds.
+    rate : float
+        The sampling rate in Hz.
+
+    Returns
+    -------
+    int
+        The nearest whole number of samples, rounded up to odd; at least 1.
+
+    Raises
+    ------
+    ValueError
+        A window that is not a positive number of seconds.
+    """
     if not (np.isfinite(window) and window > 0):
         raise ValueError(f"the window must be a positive number of seconds, not {window!r}")
     n = max(1, int(np.floor(window * rate + 0.5)))
@@ -119,8 +136,19 @@ def window_samples(window: float, rate: float) -> int:
 def moving_rms_values(values: np.ndarray, n: int) -> np.ndarray:
     """The root mean square over a centred window of ``n`` (odd) samples along the last axis.
 
-    Near the ends the window holds only the samples that exist (the mean over fewer); a window
-    holding a NaN gives NaN, so gaps stay gaps (and grow by half a window on each side).
+    Parameters
+    ----------
+    values : numpy.ndarray
+        (..., sample) series; NaN marks a missing sample.
+    n : int
+        The window's length in samples (odd: ``n // 2`` each side of the sample).
+
+    Returns
+    -------
+    numpy.ndarray
+        float64, the shape of ``values``.  Near the ends the window holds only the samples
+        that exist (the mean over fewer); a window holding a NaN gives NaN, so gaps stay gaps
+        (and grow by half a window on each side).
     """
     x = np.asarray(values, dtype=np.float64)
     length, half = x.shape[-1], n // 2

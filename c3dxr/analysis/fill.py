@@ -323,7 +323,18 @@ def _kabsch(reference: np.ndarray, current: np.ndarray) -> tuple[np.ndarray, np.
 
 
 def check_points(ds: xr.Dataset) -> None:
-    """Raise :class:`c3dxr.C3DError` when ``points`` is not (…, frame, point, axis) with 3 axes."""
+    """Check that ``ds.points`` is (…, frame, point, axis) with 3 axes.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A Dataset with ``points``.
+
+    Raises
+    ------
+    c3dxr.C3DError
+        ``points`` lacks one of those dimensions, or its axis is not of length 3.
+    """
     da = ds["points"]
     if not {"frame", "point", "axis"} <= set(da.dims) or da.sizes["axis"] != 3:
         raise C3DError(f"points has dimensions {dict(da.sizes)}; a fill needs frame, point and 3 axes")

@@ -150,7 +150,18 @@ def design(
 
 
 def default_padlen(sos: np.ndarray) -> int:
-    """scipy's default padding for ``sosfiltfilt`` with these sections (its documented rule)."""
+    """scipy's default padding for ``sosfiltfilt`` with these sections (its documented rule).
+
+    Parameters
+    ----------
+    sos : numpy.ndarray
+        (sections, 6) second-order sections.
+
+    Returns
+    -------
+    int
+        ``3 · (2 · sections + 1 - min(zeros of b2, zeros of a2))`` samples.
+    """
     sections = sos.shape[0]
     trailing_zeros = min(int(np.sum(sos[:, 2] == 0)), int(np.sum(sos[:, 5] == 0)))
     return 3 * (2 * sections + 1 - trailing_zeros)
@@ -406,15 +417,40 @@ def butterworth(
 
 
 def describe(cutoff: Cutoff, rate: float, *, btype: str, order: int, zero_lag: bool, correct: bool) -> str:
-    """A filter in words, for the ``processing`` attribute."""
+    """A filter in words, for the ``processing`` attribute.
+
+    Parameters
+    ----------
+    cutoff, rate, btype, order, zero_lag, correct
+        As :func:`design`.
+
+    Returns
+    -------
+    str
+        E.g. ``"Butterworth lowpass 6.0 Hz (two-pass cutoff correction), order 2, forward and
+        backward, at 100 Hz"``.
+    """
     passes = "forward and backward" if zero_lag else "forward"
     corrected = " (two-pass cutoff correction)" if correct and zero_lag else ""
     return f"Butterworth {btype} {cutoff!r} Hz{corrected}, order {order}, {passes}, at {rate:g} Hz"
 
 
 def with_step(attrs: Mapping[str, Any], step: str) -> dict[str, Any]:
-    """``attrs`` with ``step`` appended to the ``processing`` attribute (steps joined by "; ",
-    a string so that netCDF keeps it)."""
+    """``attrs`` with ``step`` appended to the ``processing`` attribute.
+
+    Parameters
+    ----------
+    attrs : mapping
+        A variable's attributes.
+    step : str
+        What was done.
+
+    Returns
+    -------
+    dict
+        A copy of ``attrs``; ``processing`` holds the steps joined by "; " (a string, so that
+        netCDF keeps it).
+    """
     done = attrs.get(PROCESSING)
     return {**attrs, PROCESSING: f"{done}; {step}" if done else step}
 
@@ -480,6 +516,18 @@ def filter_dataset(
 def select_channels(da: xr.DataArray, channels: str | Sequence[str]) -> list[Hashable]:
     """The channel labels asked for, checked against ``da``'s ``channel`` coordinate.
 
+    Parameters
+    ----------
+    da : xarray.DataArray
+        Analog data with a ``channel`` dimension.
+    channels : str or sequence of str
+        One label or several.
+
+    Returns
+    -------
+    list
+        The labels, in the order asked for.
+
     Raises
     ------
     KeyError
@@ -496,9 +544,23 @@ def select_channels(da: xr.DataArray, channels: str | Sequence[str]) -> list[Has
 
 
 def replace_channels(da: xr.DataArray, part: xr.DataArray, step: str) -> xr.DataArray:
-    """``da`` with the channels of ``part`` replaced by its values (lazy for dask), and
-    ``step`` with those channels' labels added to its ``processing`` attribute (unless
-    ``part`` has no channel: then ``da`` is returned as it is)."""
+    """``da`` with the channels of ``part`` replaced by its values (lazy for dask).
+
+    Parameters
+    ----------
+    da : xarray.DataArray
+        Analog data with a ``channel`` dimension.
+    part : xarray.DataArray
+        Some of its channels, processed.
+    step : str
+        What was done to them, added with their labels to ``processing`` (:func:`with_step`).
+
+    Returns
+    -------
+    xarray.DataArray
+        ``da``'s dimensions and coordinates, ``part``'s values in its channels; ``da`` itself
+        when ``part`` has no channel.
+    """
     labels = part["channel"].values.tolist()
     if not labels:
         return da
