@@ -127,6 +127,29 @@ def test_kineticstoolkit_butter_without_gaps() -> None:
     np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-3)
 
 
+def test_kineticstoolkit_butter_of_forces_and_emg() -> None:
+    """filters.butter over the flat 1500 Hz analog series: the forces low-passed at 20 Hz and
+    the EMG band-passed at 20-450 Hz (order 2, no correction) equal c3dxr's lowpass / bandpass."""
+    ktk = _ktk()
+    ds = _open(GAIT)
+    forces = ["Fx1", "Fy1", "Fz1", "Fx2", "Fy2", "Fz2"]
+    muscles = [c for c in ds.channel.values.tolist() if c.startswith("R_")]
+    flat = ds.c3d.flat_analogs()
+    ts = ktk.TimeSeries(time=np.arange(flat.sizes["sample"]) / float(ds.attrs["ANALOG:RATE"]))
+    ts.data["forces"] = flat.sel(channel=forces).values.astype(np.float64)
+    ts.data["emg"] = flat.sel(channel=muscles).values.astype(np.float64)
+    low = ktk.filters.butter(ts.get_subset("forces"), 20.0, order=2, btype="lowpass")
+    band = ktk.filters.butter(ts.get_subset("emg"), (20.0, 450.0), order=2, btype="bandpass")
+    ours = ds.c3d.lowpass(20.0, variable="analogs", channels=forces, correct=False)
+    ours = ours.c3d.bandpass((20.0, 450.0), channels=muscles, correct=False).c3d.flat_analogs()
+    np.testing.assert_allclose(
+        ours.sel(channel=forces).values, low.data["forces"], atol=1e-3
+    )  # N: up to 670, float32 steps of 6e-5
+    np.testing.assert_allclose(
+        ours.sel(channel=muscles).values, band.data["emg"], atol=1e-9
+    )  # V: up to 1e-3, float32 steps of 1e-10
+
+
 def _distance_to_gap(gone: np.ndarray) -> np.ndarray:
     """(frame, point): frames to the nearest missing frame of the point (inf without one)."""
     n = gone.shape[0]
