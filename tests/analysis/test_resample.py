@@ -299,3 +299,47 @@ def test_corpus_points_at_analog_rate(row: dict[str, str]) -> None:
         expected = np.interp(st, t, np.where(gone, 0.0, column))
         expected[(np.interp(st, t, gone.astype(float)) > 0) | ~inside] = np.nan
         np.testing.assert_allclose(got[:, k], expected, rtol=1e-6, atol=1e-3, err_msg=f"column {k}")
+
+
+@pytest.mark.parametrize(
+    ("cutoff", "rate", "taps"), [(40.0, 1000.0, 275), (0.4 * 60, 1080.0, 495), (10.0, 100.0, 1), (5.0, 200.0, 31)]
+)
+def test_lowpass_kernel_is_scipys_windowed_sinc(cutoff: float, rate: float, taps: int) -> None:
+    """The anti-alias kernel, written in numpy so that resampling needs no scipy, is scipy's
+    own design: firwin with a Blackman window (a windowed sinc scaled to unit gain at 0 Hz),
+    for the taps and cutoffs analogs_at_point_rate chooses (275 at 1000 / 100 Hz, 495 at
+    1080 / 60 Hz) and others."""
+    signal = pytest.importorskip("scipy.signal")
+    expected = signal.firwin(taps, cutoff, window="blackman", fs=rate)
+    np.testing.assert_allclose(resample.lowpass_kernel(cutoff, rate, taps), expected, rtol=0, atol=1e-15)
+
+
+def test_antialias_works_without_scipy() -> None:
+    """Resampling needs no scipy: in a fresh interpreter where importing scipy fails, the
+    anti-alias filter still runs (and the filters of c3dxr.analysis.filter name the extra)."""
+    import subprocess
+    import sys
+
+    code = """
+import sys
+class NoScipy:
+    def find_spec(self, name, path=None, target=None):
+        if name == "scipy" or name.startswith("scipy."):
+            raise ImportError("scipy is blocked")
+sys.meta_path.insert(0, NoScipy())
+import numpy as np, xarray as xr
+import c3dxr
+ds = xr.Dataset({"analogs": (("frame", "subsample", "channel"), np.ones((50, 10, 1), np.float32))},
+                attrs={"POINT:RATE": 100.0, "ANALOG:RATE": 1000.0})
+out = ds.c3d.analogs_at_point_rate(antialias=True)
+assert np.allclose(out.values, 1.0), out.values
+try:
+    ds.c3d.lowpass(20.0, variable="analogs")
+except ImportError as exc:
+    assert 'pip install "c3dxr[analysis]"' in str(exc), exc
+else:
+    raise AssertionError("the filter ran without scipy")
+assert not any(m == "scipy" or m.startswith("scipy.") for m in sys.modules)
+"""
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
