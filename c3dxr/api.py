@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterable
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ._model.decode import dataset_from_file
@@ -32,7 +33,13 @@ def open_dataset(
     ``errors`` decides what happens to a repairable quirk of the file: ``"raise"`` refuses it
     with :class:`~c3dxr.C3DError`, ``"warn"`` repairs it with a :class:`~c3dxr.C3DWarning`,
     ``"ignore"`` repairs it silently.  Malformed files that cannot be repaired always raise.
+    ``path`` is a path: bytes and streams raise :class:`TypeError`, as the xarray engine does.
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(
+            f"c3dxr opens C3D files by path (a str or os.PathLike), not {type(path).__name__}: "
+            "write the bytes to a file and open that"
+        )
     if chunks is not None:
         import xarray as xr
 
@@ -67,8 +74,18 @@ def to_c3d(
     replaced only with ``overwrite=True``.  ``fsync=False`` skips the flush, which is most of
     the time of a write to a fast disk: for batches of files that can be written again, as a
     crash of the machine soon after may then leave ``path`` empty or incomplete.  A Dataset
-    that cannot become C3D raises :class:`~c3dxr.C3DError`.
+    that cannot become C3D raises :class:`~c3dxr.C3DError`; anything but a Dataset raises
+    :class:`TypeError`, and a folder that does not exist :class:`FileNotFoundError` naming it.
     """
+    import xarray as xr
+
+    if not isinstance(ds, xr.Dataset):
+        kind = type(ds).__name__
+        hint = " (a DataArray becomes one with .to_dataset())" if isinstance(ds, xr.DataArray) else ""
+        raise TypeError(f"to_c3d writes an xarray.Dataset of c3dxr's shape, not a {kind}{hint}")
+    folder = Path(path).parent
+    if not folder.is_dir():
+        raise FileNotFoundError(f"cannot write {os.fspath(path)}: the folder {folder} does not exist")
     try:  # the Dataset's own integer scales, unchecked: a round trip's values fit them
         records = records_from_dataset(ds, processor=processor, storage=storage, fit_scales=False)
         write_file(path, encode_file(records), overwrite=overwrite, fsync=fsync)

@@ -395,7 +395,8 @@ class _Encoder:
         if self.wants("ANALOG", "GEN_SCALE", gen_scale != 1):
             self.put_value("ANALOG", "GEN_SCALE", gen_scale, FLOAT)
         if rate > 0 and (has_channels and self.wants("ANALOG", "RATE") or self.from_scratch):
-            self.put_value("ANALOG", "RATE", rate * self.n_sub, FLOAT)
+            if not self._keeps_analog_rate(rate):
+                self.put_value("ANALOG", "RATE", rate * self.n_sub, FLOAT)
 
         if self.wants("TRIAL", "ACTUAL_START_FIELD", long) and not self.from_scratch or long:
             for name, frame in (("ACTUAL_START_FIELD", first), ("ACTUAL_END_FIELD", last)):
@@ -491,6 +492,16 @@ class _Encoder:
         for name, coord in (("ICON_IDS", "event_icon_id"), ("GENERIC_FLAGS", "event_generic_flag")):
             if coord in ds.coords:
                 self.put_numbers(group, name, np.asarray(ds[coord].values, dtype=np.float64), INT)
+
+    def _keeps_analog_rate(self, rate: float) -> bool:
+        """Whether the stored ANALOG:RATE is written back unchanged although it is not
+        ``rate`` x subsamples: it is not a whole multiple of ``rate``, so the reader lays the
+        samples out by header word 10 (written as the subsamples) and reads them back the same."""
+        stored = self.section.get("ANALOG", "RATE")
+        if stored is None or isinstance(stored, _Pending) or stored.type != FLOAT or stored.value.size != 1:
+            return False
+        ratio = float(stored.numbers()[0]) / rate
+        return bool(np.isfinite(ratio) and ratio > 0 and abs(ratio - round(ratio)) > 1e-3 * ratio)
 
     def _analog_per_frame(self) -> int:
         """Header word 10, equal to ANALOG:RATE / POINT:RATE as written (guide §9.2): the

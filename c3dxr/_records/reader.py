@@ -63,6 +63,7 @@ class C3DFile:
         self.errors = check_policy(errors)
         self.name = name
         self.path: Path | None = None  # set by open(); None for a buffer
+        self._undeclared = False  # no frame count declared (POINT:FRAMES 0, header last < first)
         self._buffer = buffer
         self.size = len(buffer)
         self.base = self._find_base()
@@ -378,6 +379,8 @@ class C3DFile:
         if n is None or n == 0:
             if p is not None and n is None:
                 report(self.errors, f"{name}: POINT:FRAMES is unusable; {header_count} frames from header words 4-5")
+            if header_count == 0:
+                self._undeclared = True  # none declared anywhere: _fit_frames reads what the file holds
             return header_count
         if n == LONG_FRAMES_MARK:
             long_frames = self.real("POINT", "LONG_FRAMES")
@@ -446,10 +449,20 @@ class C3DFile:
         available = max(self.size - data_offset, 0) // frame_bytes
         if self.count("POINT", "FRAMES") == LONG_FRAMES_MARK and declared == LONG_FRAMES_MARK and available > declared:
             return self._strip_padding(available, layout, data_offset)
+        if self._undeclared and available > 0:
+            found = self._strip_padding(available, layout, data_offset)
+            if found:
+                h = self.header
+                report(
+                    self.errors,
+                    f"{self.name}: POINT:FRAMES is 0 and header words 4-5 give frames {h.first_frame}-{h.last_frame} (none), but the data section (from byte {data_offset}) holds {found} whole frames; read them all",
+                )
+            return found
         if declared > available:
+            end = data_offset + available * frame_bytes
             report(
                 self.errors,
-                f"{self.name}: {declared} frames declared, the data section (from byte {data_offset}) holds {available} complete frames; keeping those",
+                f"{self.name}: the file is truncated: its data stop at byte {self.size}, inside frame {available + 1} of the {declared} declared (the data section starts at byte {data_offset}, {frame_bytes} bytes a frame); keeping the {available} complete frames, to byte {end}",
             )
             return available
         return declared

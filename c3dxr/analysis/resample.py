@@ -20,11 +20,14 @@ Sample numbers follow the frame numbers: frame ``f``, subsample ``s`` is sample
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import xarray as xr
+
+from .._model.attributes import HEADER_ATTR
 
 #: Fraction of a sample step within which a requested time counts as the sample's own time
 #: (event times are stored as float32, a few microseconds off the frame they mark).
@@ -36,11 +39,21 @@ Reducer = str | Callable[..., Any]
 # -- rates ------------------------------------------------------------------------------------
 
 
+def _positive(value: Any) -> float | None:
+    """A rate given as a positive finite scalar, else None."""
+    if value is not None and np.ndim(value) == 0 and np.isfinite(value) and float(value) > 0:
+        return float(value)
+    return None
+
+
 def point_rate(ds: xr.Dataset) -> float:
-    """POINT:RATE in Hz: the attribute when positive, else the step of the ``time`` coordinate."""
-    stored = ds.attrs.get("POINT:RATE")
-    if stored is not None and np.ndim(stored) == 0 and np.isfinite(stored) and float(stored) > 0:
-        return float(stored)
+    """POINT:RATE in Hz: the attribute when positive, else the header's frame rate (a file
+    without POINT:RATE keeps it in ``c3d_header``: exactly the stored float), else the step of
+    the ``time`` coordinate."""
+    for stored in (ds.attrs.get("POINT:RATE"), _header_fields(ds).get("frame_rate")):
+        rate = _positive(stored)
+        if rate is not None:
+            return rate
     if "time" in ds.coords and ds["time"].ndim == 1 and ds["time"].size >= 2:
         step = float(np.median(np.diff(np.asarray(ds["time"].values, dtype=np.float64))))
         if step > 0:
@@ -49,11 +62,27 @@ def point_rate(ds: xr.Dataset) -> float:
 
 
 def analog_rate(ds: xr.Dataset) -> float:
-    """ANALOG:RATE in Hz: the attribute when positive, else POINT:RATE × subsamples per frame."""
-    stored = ds.attrs.get("ANALOG:RATE")
-    if stored is not None and np.ndim(stored) == 0 and np.isfinite(stored) and float(stored) > 0:
-        return float(stored)
-    return point_rate(ds) * ds.sizes.get("subsample", 1)
+    """The rate the analog samples are on, in Hz: POINT:RATE × subsamples per frame.
+
+    ANALOG:RATE is that rate as stored (float32) and is returned when it agrees with it (to
+    1e-3 of itself, the reader's tolerance).  A file whose ANALOG:RATE /
+    POINT:RATE is not a whole number lays its samples out by header word 10: the samples are
+    then on POINT:RATE × word 10, whatever ANALOG:RATE says (the attribute is kept as stored)."""
+    rate = point_rate(ds)
+    on_data = rate * ds.sizes.get("subsample", 1)
+    stored = _positive(ds.attrs.get("ANALOG:RATE"))
+    if stored is not None and abs(stored - on_data) <= 1e-3 * stored:
+        return stored
+    return on_data
+
+
+def _header_fields(ds: xr.Dataset) -> dict[str, Any]:
+    raw = ds.attrs.get(HEADER_ATTR)
+    try:
+        fields = json.loads(raw) if isinstance(raw, str) else {}
+    except ValueError:
+        return {}
+    return fields if isinstance(fields, dict) else {}
 
 
 def frame_origin(ds: xr.Dataset) -> int:

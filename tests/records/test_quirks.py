@@ -181,7 +181,7 @@ def test_truncated_data_keeps_complete_frames(tmp_path, raw, clean) -> None:
     c3d = C3DFile(raw, errors="raise")
     frame_bytes = c3d.data.layout.frame_bytes
     cut = c3d.data.data_offset + 100 * frame_bytes + frame_bytes // 2
-    repaired = check_policies(tmp_path, raw[:cut], "holds 100 complete frames")
+    repaired = check_policies(tmp_path, raw[:cut], "keeping the 100 complete frames")
     same_data(repaired, clean.isel(frame=slice(0, 100)))
 
 
