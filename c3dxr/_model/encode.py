@@ -20,7 +20,7 @@ import xarray as xr
 
 from .._records.frames import FrameLayout, PointData
 from .._records.header import EVENT_SLOTS, LABEL_KEY, Header
-from .._records.parameter import CHAR, FLOAT, INT, Group, Parameter, ParameterSection
+from .._records.parameter import BYTE, CHAR, FLOAT, INT, Group, Parameter, ParameterSection, fits_type, stored_number
 from .._records.processor import PROCESSORS
 from .._records.rotation import encode_rotations
 from .._records.writer import FileRecords
@@ -298,7 +298,7 @@ class _Encoder:
         """NAME, NAME2, … holding ``values`` (the stored type kept); stored parts are kept when
         they start with the values, or fall short of them only by ``fill`` entries."""
         parts = self.section.parts(group, name)
-        if parts and parts[0].type != CHAR:
+        if parts and parts[0].type != CHAR and all(fits_type(v, parts[0].type) for v in np.ravel(values)):
             type_ = parts[0].type
         if parts and not _pending(parts) and type_ != CHAR:
             stored = np.concatenate([p.numbers().astype(np.float64) for p in parts])
@@ -328,15 +328,15 @@ class _Encoder:
             self.section.drop(group, extra.name)
 
     def put_value(self, group: str, name: str, value: float, type_: int) -> None:
-        """A scalar: the stored one kept when equal, else replaced (type kept when numeric)."""
+        """A scalar: the stored one kept when equal, else replaced; the stored numeric type is
+        kept when the value fits it (a BYTE count stays BYTE), else ``type_`` is used."""
         old = self.section.get(group, name)
-        if old is not None and old.type in (INT, FLOAT):
+        if old is not None and old.type in (BYTE, INT, FLOAT) and fits_type(value, old.type):
             type_ = old.type
             if (
                 not isinstance(old, _Pending)
                 and old.value.size == 1
-                and float(old.numbers()[0])
-                == float(np.float32(value) if type_ == FLOAT else np.int64(value).astype(np.uint16).view(np.int16))
+                and float(old.numbers()[0]) == float(stored_number(value, type_))
             ):
                 return
         array, shape = numbers_value(

@@ -313,3 +313,29 @@ def encode_parameters(section: ParameterSection, processor: Processor) -> bytes:
         raise C3DError(f"parameter section needs {blocks} blocks; the format allows {MAX_BLOCKS}")
     out[:4] = bytes([section.first_byte, section.second_byte, blocks, processor.code])
     return bytes(out.ljust(blocks * BLOCK, b"\x00"))
+
+
+def fits_type(value: float, type_: int) -> bool:
+    """Whether a number is stored exactly by a numeric parameter type: a whole number of
+    -128..255 for BYTE and -32768..65535 for INT (counts and pointers above the signed range
+    are stored as their unsigned bits), a float32 for FLOAT."""
+    value = float(value)
+    if not np.isfinite(value):
+        return type_ == FLOAT
+    if type_ == FLOAT:
+        return abs(value) <= float(np.finfo(np.float32).max)
+    low, high = (-128, 255) if type_ == BYTE else (-32768, 65535)
+    return value == round(value) and low <= value <= high
+
+
+NUMBER_DTYPES = {BYTE: np.dtype(np.int8), INT: np.dtype(np.int16), FLOAT: np.dtype(np.float32)}  # values as decoded
+
+
+def stored_number(value: float, type_: int) -> float:
+    """The number a parameter of ``type_`` stores for ``value`` (as :meth:`Parameter.numbers`
+    gives it back): float32, or the signed bits of an unsigned count."""
+    if type_ == FLOAT:
+        return float(np.float32(value))
+    unsigned, signed = (np.uint8, np.int8) if type_ == BYTE else (np.uint16, np.int16)
+    return float(np.array(int(round(value))).astype(np.int64).astype(unsigned).view(signed))
+

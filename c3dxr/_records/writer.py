@@ -21,7 +21,7 @@ from ..error import C3DError
 from . import threads
 from .frames import FrameLayout, PointData, StoredRangeError, encode_analogs, encode_points
 from .header import BLOCK, Header, encode_header
-from .parameter import INT, ParameterSection, encode_parameters
+from .parameter import CHAR, INT, NUMBER_DTYPES, ParameterSection, encode_parameters, fits_type, stored_number
 from .processor import Processor
 
 ENCODE_BYTES = 4 << 20  # data-section bytes encoded at a time while writing (one buffer, reused)
@@ -64,6 +64,10 @@ def encode_file(records: FileRecords) -> Iterator[bytes | memoryview]:
     proc, section = records.processor, records.parameters
     data_start = 2 + len(encode_parameters(section, proc)) // BLOCK
     _point("POINT", "DATA_START", section, data_start)  # without it, header word 9 alone locates the data
+    widened = 2 + len(encode_parameters(section, proc)) // BLOCK  # a BYTE pointer that became INT
+    if widened != data_start:
+        data_start = widened
+        _point("POINT", "DATA_START", section, data_start)
     dtype = records.layout.dtype
     frame_count = records.points.points.shape[0]
     data_size = frame_count * dtype.itemsize
@@ -150,7 +154,9 @@ def _point(group: str, name: str, section: ParameterSection, block: int) -> bool
     pointer = section.get(group, name)
     if pointer is None:
         return False
-    pointer.type, pointer.value = INT, np.array(block, np.uint16).view(np.int16).reshape(pointer.dims)
+    if pointer.type == CHAR or not fits_type(block, pointer.type):  # else the stored type is kept
+        pointer.type = INT
+    pointer.value = np.full(pointer.dims, stored_number(block, pointer.type), NUMBER_DTYPES[pointer.type])
     return True
 
 
