@@ -30,6 +30,27 @@ class C3DAccessor:
 
         to_c3d(self._ds, path, **kwargs)
 
+    def to_netcdf(self, path: str | os.PathLike[str], *, engine: str | None = None, format: str | None = None) -> None:
+        """Write the Dataset as netCDF-4 through h5netcdf (a dependency of c3dxr); netCDF3
+        (``engine="scipy"``) raises :class:`~c3dxr.C3DError` naming the attribute it cannot
+        hold and the engine to use, rather than scipy's ``KeyError``.
+
+        Parameters
+        ----------
+        path
+            The file to write.
+        engine, format
+            As for :meth:`xarray.Dataset.to_netcdf`; ``engine`` defaults to ``"h5netcdf"``.
+
+        Raises
+        ------
+        C3DError
+            netCDF3 asked for, and an attribute it cannot store.
+        """
+        from .api import to_netcdf
+
+        to_netcdf(self._ds, path, engine=engine, format=format)
+
     def parameter(self, key: str) -> Any:
         """A parameter attribute in its C3D shape: numbers as an array of the stored dimensions
         (Fortran order, e.g. FORCE_PLATFORM:CORNERS as (3, 4, USED)), strings as stored."""

@@ -1,4 +1,4 @@
-"""The public functions: open_dataset and to_c3d."""
+"""The public functions: open_dataset, to_c3d and to_netcdf."""
 
 from __future__ import annotations
 
@@ -92,3 +92,54 @@ def to_c3d(
     except ScaleMisfit:  # a value they cannot store: scales fitted to the values' ranges
         records = records_from_dataset(ds, processor=processor, storage=storage)
         write_file(path, encode_file(records), overwrite=overwrite, fsync=fsync)
+
+
+NETCDF3_ENGINES = ("scipy",)
+NETCDF3_FORMATS = ("NETCDF3_64BIT", "NETCDF3_CLASSIC")
+
+
+def netcdf3_obstacle(ds: xr.Dataset) -> str | None:
+    """What in ``ds`` netCDF3 (xarray's scipy engine) cannot store, or None.
+
+    netCDF3 attributes are one string or a 1-D array of signed numbers: a list of strings
+    (POINT:LABELS beyond the coordinates, EVENT_CONTEXT:LABELS, …) and the unsigned 16-bit
+    counts of ``ds.attrs`` have no netCDF3 form."""
+    import numpy as np
+
+    holders = [("the Dataset", ds.attrs)] + [(f"variable {name}", v.attrs) for name, v in ds.variables.items()]
+    for where, attrs in holders:
+        for key, value in attrs.items():
+            if isinstance(value, (list, tuple)) and any(isinstance(v, str) for v in value):
+                return f"attribute {key!r} of {where} is a list of strings"
+            if isinstance(value, (np.ndarray, np.generic)) and value.dtype.kind == "u":
+                return f"attribute {key!r} of {where} is unsigned ({value.dtype})"
+    return None
+
+
+def to_netcdf(
+    ds: xr.Dataset, path: str | os.PathLike[str], *, engine: str | None = None, format: str | None = None
+) -> None:
+    """Write a Dataset of c3dxr as netCDF-4 (C3D -> netCDF -> C3D loses nothing).
+
+    ``engine`` defaults to ``"h5netcdf"``, installed with c3dxr (netCDF-4 holds every attribute
+    c3dxr makes: lists of strings, unsigned counts).  netCDF3 (``engine="scipy"``, or a
+    ``NETCDF3_*`` ``format``) cannot: then, unless the Dataset has none of those, this raises
+    :class:`~c3dxr.C3DError` saying which attribute and what to use instead, where xarray
+    would fail with a bare ``KeyError`` from scipy.
+
+    Raises
+    ------
+    C3DError
+        netCDF3 asked for, and an attribute it cannot hold.
+    """
+    from .error import C3DError
+
+    engine = engine or ("scipy" if format in NETCDF3_FORMATS else "h5netcdf")
+    if engine in NETCDF3_ENGINES or format in NETCDF3_FORMATS:
+        obstacle = netcdf3_obstacle(ds)
+        if obstacle is not None:
+            raise C3DError(
+                f"netCDF3 (engine {engine!r}) cannot store this Dataset: {obstacle}. Write netCDF-4 with "
+                'engine="h5netcdf" (installed with c3dxr; pip install "c3dxr" or pip install h5netcdf) or "netcdf4"'
+            )
+    ds.to_netcdf(path, engine=engine, format=format)  # type: ignore[call-overload]

@@ -29,7 +29,7 @@ from ._records.parameter import CHAR, TYPE_NAMES, Group, Parameter
 from ._records.reader import C3DFile
 from .analysis.resample import analog_rate, point_rate
 from .analysis.table import to_dataframe
-from .api import open_dataset, to_c3d
+from .api import open_dataset, to_c3d, to_netcdf
 from .error import C3DError, C3DWarning
 
 FORMATS = ("nc", "zarr", "csv", "parquet", "c3d")
@@ -298,7 +298,11 @@ def _require(module: str, fmt: str) -> None:
 
 
 def _netcdf(ds: xr.Dataset, target: Path) -> None:
-    ds.to_netcdf(target, engine="h5netcdf" if importlib.util.find_spec("h5netcdf") else None)
+    if importlib.util.find_spec("h5netcdf") is None:
+        raise CLIError(
+            'writing nc needs the h5netcdf package, a dependency of c3dxr that is not installed (pip install "c3dxr" or pip install h5netcdf)'
+        )
+    to_netcdf(ds, target)
 
 
 def _tables(ds: xr.Dataset, target: Path, fmt: str) -> None:

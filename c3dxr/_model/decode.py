@@ -114,6 +114,9 @@ class _Builder:
             "camera_masks": lazy_variable(source, "camera_masks"),
             "analogs": lazy_variable(source, "analogs"),
         }
+        baseline = self._channel_baseline(data_vars["analogs"], d.first_frame, n_frames)
+        if baseline is not None:
+            coords["channel_baseline"] = baseline
         rotations = self._rotations()
         if rotations is not None:
             rotation_vars, rotation_coords = rotations
@@ -148,6 +151,27 @@ class _Builder:
             if [label for label in labels if label in chosen] == members:
                 self.consume("POINT", [name], "point_type")
         return {"point_type": ("point", _string_coord(types)), "point_units": ("point", _string_coord(units))}
+
+    def _channel_baseline(self, analogs: xr.Variable, first_frame: int, n_frames: int) -> Any:
+        """``channel_baseline`` (channel): each channel's mean over the FORCE_PLATFORM:ZERO
+        frames, read at open (those frames only), with the frame numbers they span as the
+        ``frames`` attribute and the ZERO value read as ``zero``.  The force-platform baseline is a property of the recording: held
+        by a coordinate, it survives any selection of frames (docs/analysis.md).  None without
+        a usable ZERO range [first, last] (1-based positions in the file; first 0 means 1)."""
+        zero = self.c3d.numbers("FORCE_PLATFORM", "ZERO")
+        if zero.size < 2 or analogs.shape[2] == 0 or not np.isfinite(zero[:2]).all():
+            return None
+        first, last = max(int(zero[0]), 1), min(int(zero[1]), n_frames)
+        if last < first:
+            return None
+        means = np.asarray(analogs[first - 1 : last].values, np.float64).mean(axis=(0, 1))
+        frames = np.array([first_frame + first - 1, first_frame + last - 1], np.int64)
+        attrs = {
+            "frames": frames,
+            "zero": zero[:2].astype(np.int64),
+            "long_name": "mean over the FORCE_PLATFORM:ZERO frames",
+        }
+        return ("channel", means, attrs)
 
     def _rotations(self) -> tuple[dict[str, Any], dict[str, Any]] | None:
         """``rotations`` (frame, rotation_subsample, segment, row, column): the 4x4 local-to-lab

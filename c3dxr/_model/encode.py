@@ -11,6 +11,7 @@ consistent file.  A Dataset without any C3D attribute gets the groups the format
 from __future__ import annotations
 
 import json
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -24,7 +25,7 @@ from .._records.parameter import BYTE, CHAR, FLOAT, INT, Group, Parameter, Param
 from .._records.processor import PROCESSORS
 from .._records.rotation import encode_rotations
 from .._records.writer import FileRecords
-from ..error import C3DError
+from ..error import C3DError, C3DWarning, user_stack_level
 from .attributes import (
     HEADER_ATTR,
     LAYOUT_ATTR,
@@ -402,6 +403,7 @@ class _Encoder:
             for name, frame in (("ACTUAL_START_FIELD", first), ("ACTUAL_END_FIELD", last)):
                 self.put_numbers("TRIAL", name, np.array([frame & 0xFFFF, frame >> 16]), INT)
         self._events()
+        self._baseline_zero(first, last)
 
         rotations = self._rotations()
         layout = FrameLayout(self.processor, self.is_float, self.n_points, self.n_sub, self.n_channels, unsigned)
@@ -431,6 +433,32 @@ class _Encoder:
             stored = self.section.get("POINT", name)
             if isinstance(stored, _Pending) or (stored is None and members):
                 self.put_strings("POINT", name, members)
+
+    def _baseline_zero(self, first: int, last: int) -> None:
+        """FORCE_PLATFORM:ZERO pointing at the frames ``channel_baseline`` came from, counted
+        from the first frame written; [0, 0] (no baseline) with a warning when the frames
+        written no longer hold them.  Kept as stored when the frames did not move, or when ZERO
+        was edited after the file was read."""
+        stored = self.section.get("FORCE_PLATFORM", "ZERO")
+        if "channel_baseline" not in self.ds.coords or stored is None or isinstance(stored, _Pending):
+            return
+        attrs = self.ds["channel_baseline"].attrs
+        frames, made_from = np.ravel(attrs.get("frames", [])), np.ravel(attrs.get("zero", []))
+        zero = stored.numbers()
+        if frames.size != 2 or zero.size < 2 or not np.array_equal(zero[:2], made_from):
+            return  # ZERO edited since the baseline was read: written as it is now
+        if first <= frames[0] and frames[1] <= last:
+            positions = np.array([frames[0] - first + 1, frames[1] - first + 1], np.float64)
+            if positions[0] == max(int(zero[0]), 1):  # the same frames, as the file counted them
+                return
+        else:
+            positions = np.zeros(2)
+            warnings.warn(
+                f"FORCE_PLATFORM:ZERO: the baseline frames {frames[0]}-{frames[1]} are not among the frames written ({first}-{last}); written as [0, 0] (no baseline)",
+                C3DWarning,
+                stacklevel=user_stack_level(),
+            )
+        self.put_numbers("FORCE_PLATFORM", "ZERO", np.concatenate([positions, zero[2:]]), stored.type)
 
     def _rotations(self) -> np.ndarray | None:
         """The ROTATION section's words, and its parameters (USED, LABELS, DESCRIPTIONS, a

@@ -338,4 +338,3 @@ def stored_number(value: float, type_: int) -> float:
         return float(np.float32(value))
     unsigned, signed = (np.uint8, np.int8) if type_ == BYTE else (np.uint16, np.int16)
     return float(np.array(int(round(value))).astype(np.int64).astype(unsigned).view(signed))
-

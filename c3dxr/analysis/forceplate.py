@@ -32,11 +32,16 @@ Conventions.
   as type 2).  Other types (5, 6, 7, 11, 12, 21, ...) are left out with a C3DWarning (``errors``).
   CAL_MATRIX (r, c, plate) in Fortran order: output_r = sum_c CAL[r, c] x signal_c; a type-4
   plate without one uses the identity, with a warning.
-- ZERO = [first, last] counts the Dataset's frames from 1 (the first frame it holds, as in the
-  file ``to_c3d`` would write): with ``baseline=True`` the mean of every force / moment signal
-  over those frames (all subsamples) is subtracted before anything else.  first = 0 means 1;
-  [0, 0], last < first (Vicon's [1, 0]) or no ZERO parameter mean no baseline.  Type 1's COP
-  signals are positions, not loads: they are never shifted.
+- ZERO = [first, last] counts the file's frames from 1: with ``baseline=True`` the mean of
+  every force / moment signal over those frames (all subsamples) is subtracted before anything
+  else.  first = 0 means 1; [0, 0], last < first (Vicon's [1, 0]) or no ZERO parameter mean no
+  baseline.  The baseline is a property of the recording: :func:`c3dxr.open_dataset` reads the
+  ZERO frames' channel means into the ``channel_baseline`` coordinate (its ``frames``
+  attribute: the frame numbers they span), so any selection of frames gives the same forces
+  (``to_c3d`` writes ZERO to point at the same frames).  A Dataset without that coordinate
+  (built by hand) takes ZERO over its own frames, counted from the first it holds.  A plate
+  already loaded over the baseline frames (``loaded_force``) keeps its signals as they are.
+  Type 1's COP signals are positions, not loads: they are never shifted.
 - ``moment`` is about the centre of the plate surface, in lab axes; ``moment_lab_origin`` the
   same wrench's moment about the lab origin (``moment + centre x force``: plates add up).
 - ``centre_of_pressure`` lies on the surface, NaN where the normal force (plate z) is below
@@ -62,6 +67,7 @@ GROUP = "FORCE_PLATFORM"
 SIGNALS = {1: 6, 2: 6, 3: 8, 4: 6}  # supported TYPE -> rows of CHANNEL it reads
 LOADS = {1: (0, 1, 2, 5), 2: tuple(range(6)), 3: tuple(range(8)), 4: tuple(range(6))}  # baselined signals
 DEFAULT_THRESHOLD = 10.0  # N: below it the centre of pressure is NaN
+LOADED_FORCE = 50.0  # N: a ZERO baseline with a larger force means someone stood on the plate
 MILLIMETRES = {"mm": 1.0, "cm": 10.0, "m": 1000.0}  # POINT:UNITS -> mm, for FPCOPPOLY
 AXES = ("x", "y", "z")
 VECTOR_DIMS = ("frame", "subsample", "platform", "axis")
@@ -103,6 +109,7 @@ def forces(
     *,
     threshold: float = DEFAULT_THRESHOLD,
     baseline: bool = True,
+    loaded_force: float = LOADED_FORCE,
     cop_correction: bool = True,
     errors: ErrorPolicy = "warn",
 ) -> xr.Dataset:
@@ -114,29 +121,45 @@ def forces(
     ``corners``, ``centre``, ``origin`` (plate coordinates, as used) and ``rotation`` (plate ->
     lab) as coordinates.  ``threshold`` is the normal force (in N, magnitude) below which the
     centre of pressure and free moment are NaN; ``baseline`` removes the mean over the ZERO
-    frames; ``cop_correction`` applies a Kistler FPCOPPOLY.  The conventions are in the module
-    docstring.  ``errors`` handles the repairable quirks (an unsupported TYPE, a missing
-    CAL_MATRIX, a ZERO range outside the data) as :func:`c3dxr.open_dataset` does; parameters
-    that cannot be used (CHANNEL naming a channel the Dataset lacks, too few CORNERS, ...)
-    raise :class:`~c3dxr.C3DError`.  A Dataset without plates gives ``platform`` of size 0.
+    frames, unless the force it would remove reaches ``loaded_force`` (N, magnitude): the
+    plate was loaded then (a static trial, a calibration), so its baseline is skipped with a
+    warning giving that force; the ``baselined`` coordinate says which plates had one.
+    ``cop_correction`` applies a Kistler FPCOPPOLY.  The conventions are in the module
+    docstring.  ``errors`` handles the repairable quirks as :func:`c3dxr.open_dataset` does: an
+    unsupported TYPE, a CHANNEL naming channels the Dataset lacks, degenerate CORNERS or a bad
+    CAL_MATRIX leave that plate out (the others are computed), a missing CAL_MATRIX gives the
+    identity, a ZERO range outside the data or a loaded one removes no baseline.  Parameters
+    that no plate can use (too few CORNERS, ...) raise :class:`~c3dxr.C3DError`.  A Dataset
+    without plates gives ``platform`` of size 0.
     """
     errors = check_policy(errors)
     if "analogs" not in ds or ds["analogs"].dims != ("frame", "subsample", "channel"):
         raise C3DError("forces needs an `analogs` variable (frame, subsample, channel)")
     plates = read_plates(ds, errors)
     analogs = ds["analogs"]
-    first_last = baseline_frames(ds, errors) if baseline else None
+    recorded = recorded_baseline(ds) if baseline else None
+    first_last = baseline_frames(ds, errors) if baseline and recorded is None else None
+    frames: tuple[int, int] | None = recorded[1] if recorded is not None else None
+    if first_last is not None:  # frame numbers of the Dataset's positions first..last
+        frames = (int(ds["frame"].values[first_last[0] - 1]), int(ds["frame"].values[first_last[1] - 1]))
     shape = (analogs.sizes["frame"], analogs.sizes["subsample"], len(plates), 3)
     out = {name: np.full(shape, np.nan) for name in VARIABLES}
     length = _length_unit(ds)
+    baselined = np.zeros(len(plates), dtype=bool)
     for i, plate in enumerate(plates):
         signals = analogs.isel(channel=xr.DataArray(plate.channels, dims="signal")).values.astype(np.float64)
-        if first_last is not None:
-            signals = remove_baseline(signals, first_last, LOADS[plate.kind])
+        means = None
+        if recorded is not None:
+            means = recorded[0][plate.channels]
+        elif first_last is not None:
+            means = signals[first_last[0] - 1 : first_last[1]].mean(axis=(0, 1))
+        if means is not None and frames is not None and _unloaded(plate, means, frames, loaded_force, errors):
+            signals = remove_baseline(signals, means, LOADS[plate.kind])
+            baselined[i] = True
         wrench = lab_wrench(plate, signals.reshape(-1, signals.shape[-1]), threshold, cop_correction, length)
         for name, value in wrench.items():
             out[name][:, :, i] = value.reshape(shape[0], shape[1], 3)
-    return _dataset(ds, plates, out, length, threshold, first_last)
+    return _dataset(ds, plates, out, length, threshold, frames, baselined)
 
 
 # -- parameters -----------------------------------------------------------------------------
@@ -157,17 +180,23 @@ def read_plates(ds: xr.Dataset, errors: ErrorPolicy = "warn") -> list[Plate]:
         if kind not in SIGNALS:
             report(errors, f"{GROUP}:TYPE of plate {p + 1} is {kind}; only types 1-4 are supported: plate left out")
             continue
-        plates.append(
-            Plate(
-                number=p + 1,
-                kind=kind,
-                corners=corners[:, :, p],
-                origin=plate_origin(kind, origins[:, p]),
-                channels=_plate_channels(ds, channels, p, kind),
-                cal_matrix=_cal_matrix(ds, p, used, errors) if kind == 4 else None,
-                cop_poly=_cop_poly(ds, p) if kind == 3 else None,
+        try:  # a plate that cannot be used loses only itself
+            plate_rotation(corners[:, :, p])
+            plates.append(
+                Plate(
+                    number=p + 1,
+                    kind=kind,
+                    corners=corners[:, :, p],
+                    origin=plate_origin(kind, origins[:, p]),
+                    channels=_plate_channels(ds, channels, p, kind),
+                    cal_matrix=_cal_matrix(ds, p, used, errors) if kind == 4 else None,
+                    cop_poly=_cop_poly(ds, p) if kind == 3 else None,
+                )
             )
-        )
+        except C3DError as error:
+            if errors == "raise":
+                raise
+            report(errors, f"{error}: plate {p + 1} left out")
     return plates
 
 
@@ -314,13 +343,41 @@ def _length_unit(ds: xr.Dataset) -> str:
 # -- computation ----------------------------------------------------------------------------
 
 
-def remove_baseline(signals: np.ndarray, first_last: tuple[int, int], loads: tuple[int, ...]) -> np.ndarray:
-    """``signals`` (frame, subsample, signal) less the mean over frames first..last (1-based) of
-    each signal in ``loads``."""
-    first, last = first_last
+def recorded_baseline(ds: xr.Dataset) -> tuple[np.ndarray, tuple[int, int]] | None:
+    """The recording's baseline: ``channel_baseline`` (each channel's mean over the file's ZERO
+    frames, made at open) and the frame numbers it spans, or None for a Dataset without one
+    (built by hand: then ZERO counts the Dataset's own frames, :func:`baseline_frames`) or
+    whose FORCE_PLATFORM:ZERO was edited since (it no longer says the ``zero`` it was made from)."""
+    if "channel_baseline" not in ds.coords or ds["channel_baseline"].dims != ("channel",):
+        return None
+    attrs = ds["channel_baseline"].attrs
+    frames, made_from = np.ravel(attrs.get("frames", [])), np.ravel(attrs.get("zero", []))
+    zero = np.ravel(ds.attrs.get(f"{GROUP}:ZERO", []))
+    if frames.size != 2 or zero.size < 2 or not np.array_equal(zero[:2], made_from):
+        return None
+    return np.asarray(ds["channel_baseline"].values, np.float64), (int(frames[0]), int(frames[1]))
+
+
+def _unloaded(plate: Plate, means: np.ndarray, frames: tuple[int, int], limit: float, errors: ErrorPolicy) -> bool:
+    """Whether the plate was unloaded over its baseline frames: the force of the mean signals
+    (the load the baseline would remove) is below ``limit`` N; otherwise reported."""
+    force = plate_wrench(plate, means[None, :])[0][0]
+    size = float(np.linalg.norm(force))
+    if size < limit:
+        return True
+    report(
+        errors,
+        f"{GROUP}:ZERO frames {frames[0]}-{frames[1]}: plate {plate.number} carries {size:.0f} N there (Fz {force[2]:.0f} N), "
+        f"at least the {limit:g} N of a loaded plate: its baseline is not removed",
+    )
+    return False
+
+
+def remove_baseline(signals: np.ndarray, means: np.ndarray, loads: tuple[int, ...]) -> np.ndarray:
+    """``signals`` (frame, subsample, signal) less ``means`` (signal) for each signal in ``loads``."""
     out = signals.copy()
     loads_ = list(loads)
-    out[..., loads_] -= signals[first - 1 : last][..., loads_].mean(axis=(0, 1))
+    out[..., loads_] -= means[loads_]
     return out
 
 
@@ -399,7 +456,8 @@ def _dataset(
     out: dict[str, np.ndarray],
     length: str,
     threshold: float,
-    first_last: tuple[int, int] | None,
+    baseline_frames: tuple[int, int] | None,
+    baselined: np.ndarray,
 ) -> xr.Dataset:
     numbers = [p.number for p in plates]
     plate_axes = np.stack([p.rotation for p in plates]) if plates else np.zeros((0, 3, 3))
@@ -411,6 +469,7 @@ def _dataset(
         "plate_axis": ("plate_axis", list(AXES)),
         "corner": ("corner", np.arange(1, 5)),
         "type": ("platform", np.array([p.kind for p in plates], np.int64)),
+        "baselined": ("platform", baselined),
         "corners": (
             ("platform", "corner", "axis"),
             np.stack([p.corners.T for p in plates]) if plates else np.zeros((0, 4, 3)),
@@ -427,6 +486,6 @@ def _dataset(
     }
     attrs = {
         "cop_threshold": float(threshold),
-        "baseline_frames": np.array(first_last if first_last else [], np.int64),
+        "baseline_frames": np.array(baseline_frames if baseline_frames else [], np.int64),
     }
     return xr.Dataset(variables, coords, attrs)

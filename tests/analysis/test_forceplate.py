@@ -300,7 +300,10 @@ def test_parameters_that_cannot_be_used() -> None:
         ds.attrs["FORCE_PLATFORM:CHANNEL"] == 2, 99, ds.attrs["FORCE_PLATFORM:CHANNEL"]
     )
     with pytest.raises(c3dxr.C3DError, match="names channels \\[99\\]"):
-        forceplate.forces(bad)
+        forceplate.forces(bad, errors="raise")
+    with pytest.warns(c3dxr.C3DWarning, match="names channels \\[99\\].*plate 1 left out"):
+        others = forceplate.forces(bad)  # one bad plate loses only itself
+    assert 1 not in others["platform"].values and others.sizes["platform"] == ds.c3d.platforms().sizes["platform"] - 1
     short = ds.copy()
     short.attrs["FORCE_PLATFORM:CORNERS"] = ds.attrs["FORCE_PLATFORM:CORNERS"][:40]
     with pytest.raises(c3dxr.C3DError, match="CORNERS holds 40 values"):
@@ -543,6 +546,13 @@ def test_baseline_zeroes_the_zero_frames(row: dict[str, str]) -> None:
     window = result.isel(frame=slice(first_last[0] - 1, first_last[1])).mean(("frame", "subsample"))
     peak = abs(mine(ds)).max(("frame", "subsample", "axis"))
     linear = result["type"] != 1
+    # a plate loaded over the ZERO frames (StandingReference: someone on plate 2 from the first
+    # frame) keeps its signals: the baseline would remove the body weight
+    loaded = ~result["baselined"]
+    assert (abs(window["force"]).max("axis") >= forceplate.LOADED_FORCE).where(loaded, True).all()
+    raw = forceplate.forces(ds, threshold=0.0, baseline=False)
+    np.testing.assert_array_equal(result["force"].where(loaded).values, raw["force"].where(loaded).values)
+    window = window.where(~loaded, 0.0)
     assert (abs(window["force"]).max("axis") <= 1e-9 * peak["force"] + 1e-12).all()
     assert (abs(window["moment"]).max("axis") <= 1e-9 * peak["moment"] + 1e-12).where(linear, True).all()
 
