@@ -8,21 +8,44 @@ whose ``time`` is nearest ``t``.
 
 An event argument (``start``, ``end``, ``at``) is either a time in seconds or an event label:
 ``"Foot Strike"`` with ``context="Left"`` is the first left foot strike (``occurrence`` picks a
-later one), and an ``end`` label is the first such event after ``start``.
+later one), and an ``end`` label is the first such event after ``start``.  Labels and contexts
+match whatever their case, spaces, ``_`` or ``-`` (:func:`spelling`: "foot strike" and
+"FootStrike" are "Foot Strike"); an event with a blank label whose context is a Cortex code
+(LHS, RHS, LTO, RTO) is a left / right foot strike / foot off.
+
+Rounding: a time exactly between two frames goes to the later one (half up, BTK's
+``floor(t · rate + 1.5)`` and Nexus's frame of an event), and times are taken as stored: an
+EVENT:TIMES float32 a hair below the half rounds down.
 """
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, overload
 
 import numpy as np
 import pandas as pd
 import xarray as xr
 
+from ..error import user_stack_level
 from .resample import flat_analogs, frame_origin, interpolate_dim, point_rate
 
 STRIKE, OFF = "Foot Strike", "Foot Off"
 EventRef = float | str
+
+
+# Cortex-style files leave the label blank and put the event in the context: code -> (label, side)
+CONTEXT_CODES = {"LHS": (STRIKE, "Left"), "RHS": (STRIKE, "Right"), "LTO": (OFF, "Left"), "RTO": (OFF, "Right")}
+
+
+def spelling(text: str) -> str:
+    """The form labels and contexts are matched in: case, spaces, ``_`` and ``-`` ignored
+    ("Foot Strike", "foot strike", "FootStrike" and "FOOT_STRIKE" are one label)."""
+    return "".join(c for c in str(text).casefold() if c not in " _-")
+
+
+def _matching(values: pd.Series, wanted: str) -> pd.Series:
+    return values.map(spelling) == spelling(wanted)
 
 
 def _strings(ds: xr.Dataset, name: str, n: int) -> np.ndarray:
@@ -46,10 +69,15 @@ def events(ds: xr.Dataset) -> pd.DataFrame:
     time = np.asarray(ds["event_time"].values, dtype=np.float64) if "event_time" in ds.coords else np.zeros(n)
     frame = time_to_frame(ds, time) if n else np.zeros(0, dtype=np.int64)
     frames = np.asarray(ds["frame"].values) if "frame" in ds.coords else np.zeros(0, dtype=np.int64)
+    labels, contexts = _strings(ds, "event_label", n), _strings(ds, "event_context", n)
+    for i in range(n):  # a blank label with a Cortex code as context: the label and side it stands for
+        code = str(contexts[i]).strip().upper()
+        if not labels[i] and code in CONTEXT_CODES:
+            labels[i], contexts[i] = CONTEXT_CODES[code]
     table = pd.DataFrame(
         {
-            "label": _strings(ds, "event_label", n),
-            "context": _strings(ds, "event_context", n),
+            "label": labels,
+            "context": contexts,
             "time": time,
             "frame": frame,
             "in_data": np.isin(frame, frames),
@@ -63,9 +91,9 @@ def _event_time(ds: xr.Dataset, ref: EventRef, context: str | None, occurrence: 
     if not isinstance(ref, str):
         return float(ref)
     table = events(ds)
-    chosen = table[table["label"] == ref]
+    chosen = table[_matching(table["label"], ref)]
     if context is not None:
-        chosen = chosen[chosen["context"] == context]
+        chosen = chosen[_matching(chosen["context"], context)]
     if after is not None:
         chosen = chosen[chosen["time"] > after]
     if len(chosen) <= occurrence:
@@ -115,24 +143,25 @@ def gait_cycles(ds: xr.Dataset, *, context: str | None = None, strike: str = STR
     start time; only the given context when ``context`` is set."""
     table = events(ds)
     if context is not None:
-        table = table[table["context"] == context]
-    strikes = table[table["label"] == strike]
-    offs = table[table["label"] == off]
+        table = table[_matching(table["context"], context)]
+    table = table.assign(side=table["context"].map(spelling))
+    strikes = table[_matching(table["label"], strike)]
+    offs = table[_matching(table["label"], off)]
     columns = ["context", "cycle", "start_time", "end_time", "start_frame", "end_frame", "off_time", "stance"]
     pieces = []
-    for side, group in strikes.groupby("context", sort=False):
+    for side, group in strikes.groupby("side", sort=False):
         t = group["time"].to_numpy()
         if t.size < 2:
             continue
         start, end = t[:-1], t[1:]
-        side_off = np.sort(offs.loc[offs["context"] == side, "time"].to_numpy())
+        side_off = np.sort(offs.loc[offs["side"] == side, "time"].to_numpy())
         k = np.searchsorted(side_off, start, side="right")  # first foot off after each strike
         candidate = side_off[np.minimum(k, max(side_off.size - 1, 0))] if side_off.size else np.full(start.size, np.nan)
         off_time = np.where((k < side_off.size) & (candidate < end), candidate, np.nan)
         pieces.append(
             pd.DataFrame(
                 {
-                    "context": side,
+                    "context": group["context"].iloc[0],
                     "cycle": np.arange(start.size),
                     "start_time": start,
                     "end_time": end,
@@ -144,14 +173,33 @@ def gait_cycles(ds: xr.Dataset, *, context: str | None = None, strike: str = STR
             )
         )
     if not pieces:
+        warnings.warn(f"no gait cycle: {_found(table, strike, context)}", UserWarning, stacklevel=user_stack_level())
         return pd.DataFrame({c: pd.Series(dtype=float if "time" in c or c == "stance" else object) for c in columns})
     return pd.concat(pieces, ignore_index=True).sort_values("start_time", kind="stable").reset_index(drop=True)
+
+
+def _found(table: pd.DataFrame, strike: str, context: str | None) -> str:
+    """Why no cycle was found, with the labels and contexts the events do have."""
+    where = f" in context {context!r}" if context is not None else ""
+    return (
+        f"fewer than two {strike!r} events per context{where}; the events have labels "
+        f"{sorted(set(table['label']))} and contexts {sorted(set(table['context']))}"
+    )
 
 
 @overload
 def normalize(
     obj: xr.Dataset, start: EventRef, end: EventRef, *, samples: int = ..., context: str | None = ...
 ) -> xr.Dataset: ...
+def _found(table: pd.DataFrame, strike: str, context: str | None) -> str:
+    """Why no cycle was found, with the labels and contexts the events do have."""
+    where = f" in context {context!r}" if context is not None else ""
+    return (
+        f"fewer than two {strike!r} events per context{where}; the events have labels "
+        f"{sorted(set(table['label']))} and contexts {sorted(set(table['context']))}"
+    )
+
+
 @overload
 def normalize(
     obj: xr.DataArray, start: EventRef, end: EventRef, *, samples: int = ..., context: str | None = ...
@@ -210,9 +258,14 @@ def cycles(
     """Every gait cycle (:func:`gait_cycles`) time-normalised (:func:`normalize`) and stacked
     along a ``cycle`` dimension, with coordinates ``cycle_context``, ``cycle_start_time``,
     ``cycle_end_time`` and ``stance`` (%).  Cycles reaching beyond the data are NaN there."""
-    table = gait_cycles(ds, context=context, strike=strike, off=off)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # said by the error below
+        table = gait_cycles(ds, context=context, strike=strike, off=off)
     if table.empty:
-        raise KeyError(f"no gait cycle: fewer than two {strike!r} events per context")
+        chosen = events(ds)
+        if context is not None:
+            chosen = chosen[_matching(chosen["context"], context)]
+        raise KeyError(f"no gait cycle: {_found(chosen, strike, context)}")
     pieces = [normalize(ds, float(row.start_time), float(row.end_time), samples=samples) for row in table.itertuples()]
     stacked = xr.concat(pieces, dim="cycle", data_vars="all", coords="different", compat="equals", join="exact")
     return stacked.assign_coords(

@@ -1,0 +1,84 @@
+"""Event labels as files spell them, Cortex contexts, the no-cycle message, half-frame rounding.
+
+The files are generated with ``c3d_bytes``: 100 Hz, 200 frames from frame 1, with EVENT
+parameters written as the tools in question write them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import c3dxr
+from tests.support.synthetic import c3d_bytes
+
+
+def trial(tmp_path, labels: list[str], contexts: list[str], times: list[float]):
+    seconds = np.asarray(times, np.float32)
+    extra = {
+        "EVENT:USED": len(times),
+        "EVENT:TIMES": np.stack([np.zeros_like(seconds), seconds]),
+        "EVENT:LABELS": labels,
+        "EVENT:CONTEXTS": contexts,
+    }
+    path = tmp_path / "events.c3d"
+    path.write_bytes(c3d_bytes(np.zeros((200, 1, 3)), extra=extra))
+    return c3dxr.open_dataset(path, errors="raise")
+
+
+STRIKES = [0.1, 0.5, 0.3, 0.7, 0.9, 1.1]
+
+
+@pytest.mark.parametrize("spelling", ["Foot Strike", "foot strike", "FootStrike", "FOOT_STRIKE"])
+def test_labels_match_whatever_the_spelling(tmp_path, spelling) -> None:
+    ds = trial(tmp_path, [spelling] * 6, ["Left", "Left", "right", "Right", "LEFT", "Right"], STRIKES)
+    cycles = ds.c3d.gait_cycles()
+    # left strikes at 0.1, 0.5, 0.9 and right ones at 0.3, 0.7, 1.1 (contexts in any case): two cycles each
+    assert sorted(zip(cycles["start_time"].round(3), cycles["end_time"].round(3))) == [
+        (0.1, 0.5),
+        (0.3, 0.7),
+        (0.5, 0.9),
+        (0.7, 1.1),
+    ]
+    part = ds.c3d.between("Foot Strike", "foot strike", context="left")
+    assert part["frame"].values[[0, -1]].tolist() == [11, 51]  # 0.1 s and 0.5 s at 100 Hz, from frame 1
+    assert ds.c3d.cycles(context="Left").sizes["cycle"] == 2
+
+
+def test_cortex_contexts_give_cycles(tmp_path) -> None:
+    """Blank labels, LHS / RHS / LTO / RTO in EVENT:CONTEXTS (Motion Analysis Cortex)."""
+    codes = ["LHS", "RHS", "LTO", "LHS", "RTO", "RHS"]
+    ds = trial(tmp_path, [""] * 6, codes, [0.1, 0.3, 0.25, 0.5, 0.45, 0.7])
+    table = ds.c3d.events()
+    assert table["label"].tolist() == [
+        "Foot Strike",
+        "Foot Off",
+        "Foot Strike",
+        "Foot Off",
+        "Foot Strike",
+        "Foot Strike",
+    ]
+    cycles = ds.c3d.gait_cycles()
+    assert cycles[["context", "start_time", "end_time"]].round(3).values.tolist() == [
+        ["Left", 0.1, 0.5],
+        ["Right", 0.3, 0.7],
+    ]
+    np.testing.assert_allclose(cycles["stance"], [100 * 0.15 / 0.4, 100 * 0.15 / 0.4], rtol=1e-5)
+
+
+def test_no_cycle_says_what_the_file_has(tmp_path) -> None:
+    ds = trial(tmp_path, ["Heel Contact", "Toe Off"], ["Left", "Left"], [0.1, 0.3])
+    with pytest.warns(UserWarning, match=r"labels \['Heel Contact', 'Toe Off'\] and contexts \['Left'\]"):
+        assert ds.c3d.gait_cycles().empty
+    with pytest.raises(KeyError, match=r"Heel Contact"):
+        ds.c3d.cycles()
+
+
+def test_an_event_exactly_between_two_frames_goes_to_the_later(tmp_path) -> None:
+    """0.125 s and 0.375 s (exact in float32) at 100 Hz lie half-way between frames 13/14 and
+    38/39 (frame f at (f - 1) / 100 s): BTK's floor(t x rate + 1.5) and Nexus give 14 and 39."""
+    ds = trial(tmp_path, ["Foot Strike", "Foot Off"], ["Left", "Left"], [0.125, 0.375])
+    expected = [int(np.floor(t * 100 + 1.5)) for t in (0.125, 0.375)]
+    assert expected == [14, 39]
+    assert ds.c3d.events()["frame"].tolist() == expected
+    assert ds.c3d.between("Foot Strike", "Foot Off")["frame"].values[[0, -1]].tolist() == expected
