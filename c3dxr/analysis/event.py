@@ -189,7 +189,13 @@ def _found(table: pd.DataFrame, strike: str, context: str | None) -> str:
 
 @overload
 def normalize(
-    obj: xr.Dataset, start: EventRef, end: EventRef, *, samples: int = ..., context: str | None = ...
+    obj: xr.Dataset,
+    start: EventRef,
+    end: EventRef,
+    *,
+    samples: int = ...,
+    context: str | None = ...,
+    analog: str = ...,
 ) -> xr.Dataset: ...
 def _found(table: pd.DataFrame, strike: str, context: str | None) -> str:
     """Why no cycle was found, with the labels and contexts the events do have."""
@@ -202,10 +208,22 @@ def _found(table: pd.DataFrame, strike: str, context: str | None) -> str:
 
 @overload
 def normalize(
-    obj: xr.DataArray, start: EventRef, end: EventRef, *, samples: int = ..., context: str | None = ...
+    obj: xr.DataArray,
+    start: EventRef,
+    end: EventRef,
+    *,
+    samples: int = ...,
+    context: str | None = ...,
+    analog: str = ...,
 ) -> xr.DataArray: ...
 def normalize(
-    obj: xr.Dataset | xr.DataArray, start: EventRef, end: EventRef, *, samples: int = 101, context: str | None = None
+    obj: xr.Dataset | xr.DataArray,
+    start: EventRef,
+    end: EventRef,
+    *,
+    samples: int = 101,
+    context: str | None = None,
+    analog: str = "mean",
 ) -> xr.Dataset | xr.DataArray:
     """The data from ``start`` to ``end`` time-normalised to 0–100 % on ``samples`` points.
 
@@ -214,9 +232,25 @@ def normalize(
     ``start + (end − start) · percent / 100``; the result has a ``percent`` dimension in place of
     ``frame`` (and ``subsample``), and a ``time`` coordinate along it.  Values between a valid
     and a missing frame are NaN (:func:`c3dxr.resample.interpolate`).  Integer variables
-    (camera masks) are left out.  Event labels need a Dataset (for its events)."""
+    (camera masks) are left out.  Event labels need a Dataset (for its events).
+
+    ``analog`` says how analog data (1000 Hz EMG, say, onto 101 points) are brought to the
+    output points: ``"mean"`` (the default) averages the signal over each output step, the
+    mean of its linear interpolant over ``time ± step / 2`` (within the data), a low-pass
+    (box filter) that keeps the signal's envelope where picking samples would alias it to
+    noise; a linear signal comes out exactly.  A window holding a missing sample is NaN.
+    ``"interpolate"`` interpolates linearly at the output times, as for points.
+
+    Raises
+    ------
+    ValueError
+        ``samples`` below 2, or ``analog`` neither "mean" nor "interpolate".
+    KeyError
+        An event label with no such event."""
     if samples < 2:
         raise ValueError(f"samples must be at least 2, not {samples}")
+    if analog not in ("mean", "interpolate"):
+        raise ValueError(f"analog must be 'mean' or 'interpolate', not {analog!r}")
     ds = obj if isinstance(obj, xr.Dataset) else obj.to_dataset(name=obj.name or "value", promote_attrs=True)
     t0 = _event_time(ds, start, context, 0, None)
     t1 = _event_time(ds, end, context, 0, t0)
@@ -231,7 +265,10 @@ def normalize(
             continue
         if "subsample" in da.dims:
             flat = flat_analogs(ds, str(name))
-            values = interpolate_dim(flat, "sample", flat["sample_time"].values, new_times, "percent")
+            if analog == "mean":
+                values = window_means(flat, flat["sample_time"].values, new_times, (t1 - t0) / (samples - 1))
+            else:
+                values = interpolate_dim(flat, "sample", flat["sample_time"].values, new_times, "percent")
             values.attrs = da.attrs
         else:
             values = interpolate_dim(da, "frame", time, new_times, "percent")
@@ -247,6 +284,43 @@ def normalize(
     return result
 
 
+def window_means(flat: xr.DataArray, times: np.ndarray, centres: np.ndarray, width: float) -> xr.DataArray:
+    """(percent, …) the mean of the linear interpolant of ``flat`` (sample, …), sampled at
+    increasing ``times``, over ``centre ± width / 2`` clipped to the data, for each centre;
+    NaN where the window holds a missing sample or lies outside the data."""
+    rest = [d for d in flat.dims if d != "sample"]
+    values = flat.transpose("sample", *rest).values.astype(np.float64)
+    t = np.asarray(times, np.float64)
+    shape = values.shape[1:]
+    values = values.reshape(len(t), -1)
+    out = np.full((len(centres), values.shape[1]), np.nan)
+    if len(t) >= 2:
+        missing = np.isnan(values)
+        v = np.where(missing, 0.0, values)
+        step = np.diff(t)[:, None]
+        area = np.concatenate([np.zeros((1, v.shape[1])), np.cumsum((v[1:] + v[:-1]) / 2 * step, axis=0)])
+        bad = np.concatenate([[0], np.cumsum(missing.any(axis=1)[:-1] | missing.any(axis=1)[1:])])
+
+        def integral(at: np.ndarray) -> np.ndarray:
+            i = np.clip(np.searchsorted(t, at, side="right") - 1, 0, len(t) - 2)
+            dt = (at - t[i])[:, None]
+            slope = (v[i + 1] - v[i]) / (t[i + 1] - t[i])[:, None]
+            return area[i] + v[i] * dt + slope * dt**2 / 2
+
+        low = np.clip(centres - width / 2, t[0], t[-1])
+        high = np.clip(centres + width / 2, t[0], t[-1])
+        span = high - low
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = (integral(high) - integral(low)) / span[:, None]
+        i_low = np.clip(np.searchsorted(t, low, side="right") - 1, 0, len(t) - 2)
+        i_high = np.clip(np.searchsorted(t, high, side="left") - 1, 0, len(t) - 2)
+        clean = bad[i_high + 1] - bad[i_low] == 0  # no segment in the window touches a missing sample
+        inside = (centres >= t[0]) & (centres <= t[-1]) & (span > 0)
+        out = np.where((clean & inside)[:, None], mean, np.nan)
+    coords = {name: c for name, c in flat.coords.items() if "sample" not in c.dims}
+    return xr.DataArray(out.reshape(len(centres), *shape), dims=("percent", *rest), coords=coords, name=flat.name)
+
+
 def cycles(
     ds: xr.Dataset,
     *,
@@ -254,10 +328,12 @@ def cycles(
     samples: int = 101,
     strike: str = STRIKE,
     off: str = OFF,
+    analog: str = "mean",
 ) -> xr.Dataset:
     """Every gait cycle (:func:`gait_cycles`) time-normalised (:func:`normalize`) and stacked
     along a ``cycle`` dimension, with coordinates ``cycle_context``, ``cycle_start_time``,
-    ``cycle_end_time`` and ``stance`` (%).  Cycles reaching beyond the data are NaN there."""
+    ``cycle_end_time`` and ``stance`` (%).  Cycles reaching beyond the data are NaN there.
+    ``analog`` as for :func:`normalize` (``"mean"``: averaged over each output step)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # said by the error below
         table = gait_cycles(ds, context=context, strike=strike, off=off)
@@ -266,7 +342,10 @@ def cycles(
         if context is not None:
             chosen = chosen[_matching(chosen["context"], context)]
         raise KeyError(f"no gait cycle: {_found(chosen, strike, context)}")
-    pieces = [normalize(ds, float(row.start_time), float(row.end_time), samples=samples) for row in table.itertuples()]
+    pieces = [
+        normalize(ds, float(row.start_time), float(row.end_time), samples=samples, analog=analog)
+        for row in table.itertuples()
+    ]
     stacked = xr.concat(pieces, dim="cycle", data_vars="all", coords="different", compat="equals", join="exact")
     return stacked.assign_coords(
         cycle=("cycle", np.arange(len(table))),

@@ -82,3 +82,32 @@ def test_an_event_exactly_between_two_frames_goes_to_the_later(tmp_path) -> None
     assert expected == [14, 39]
     assert ds.c3d.events()["frame"].tolist() == expected
     assert ds.c3d.between("Foot Strike", "Foot Off")["frame"].values[[0, -1]].tolist() == expected
+
+
+def test_normalising_emg_averages_before_resampling(tmp_path) -> None:
+    """1000 Hz noise with a 2 Hz envelope (EMG-like), one 1 s cycle onto 101 points: ``"mean"``
+    gives each point the mean of the signal over its 10 ms step, which a dense np.interp grid
+    computes independently; picking samples (``"interpolate"``) keeps the noise."""
+    rng = np.random.default_rng(5)
+    n_frames, n_sub = 200, 10  # 100 Hz frames, 1000 Hz analogs
+    t = (np.arange(n_frames * n_sub) / 1000.0).reshape(n_frames, n_sub)
+    signal = 3 * np.sin(2 * np.pi * 2 * t) + rng.normal(size=t.shape)
+    seconds = np.array([0.2, 1.2], np.float32)
+    extra = {"EVENT:USED": 2, "EVENT:TIMES": np.stack([np.zeros(2, np.float32), seconds]), "EVENT:LABELS": ["A", "B"]}
+    path = tmp_path / "emg.c3d"
+    path.write_bytes(c3d_bytes(np.zeros((n_frames, 1, 3)), analogs=signal[..., None], extra=extra))
+    ds = c3dxr.open_dataset(path, errors="raise")
+    averaged = ds.c3d.normalize("A", "B")["analogs"].values[:, 0]
+    picked = ds.c3d.normalize("A", "B", analog="interpolate")["analogs"].values[:, 0]
+
+    stored = ds["analogs"].values.reshape(-1).astype(np.float64)
+    samples_t = ds.c3d.flat_analogs()["sample_time"].values
+    t0, t1 = float(seconds[0]), float(seconds[1])
+    centres = t0 + (t1 - t0) * np.linspace(0, 1, 101)
+    width = (t1 - t0) / 100
+    dense = [np.interp(np.linspace(c - width / 2, c + width / 2, 20001), samples_t, stored).mean() for c in centres]
+    np.testing.assert_allclose(averaged, dense, atol=2e-3)
+    envelope = 3 * np.sin(2 * np.pi * 2 * centres)
+    assert np.std(averaged - envelope) < 0.45 < 0.8 < np.std(picked - envelope)  # noise / sqrt(10) vs noise
+    with pytest.raises(ValueError, match="analog must be"):
+        ds.c3d.normalize("A", "B", analog="median")
