@@ -66,6 +66,34 @@ class C3DAccessor:
             raise C3DError(f"{key} holds {array.size} values; its stored dimensions {dims} need more or fewer")
         return array.reshape(dims, order="F")
 
+    def point_type(self, kind: str, variable: str = "points") -> xr.DataArray:
+        """The points of one ``point_type`` ("marker", "angle", "force", …) with that type's
+        units as the ``units`` attribute (POINT:ANGLE_UNITS for angles, …), so that a plot
+        through xarray labels angles ``deg`` rather than the markers' ``mm``.
+
+        Parameters
+        ----------
+        kind
+            A value of the ``point_type`` coordinate.
+        variable
+            ``"points"`` or ``"residuals"``.
+
+        Raises
+        ------
+        KeyError
+            No point of that type (the message lists the types the Dataset has).
+        """
+        ds = self._ds
+        types = ds["point_type"].values if "point_type" in ds.coords else np.full(ds.sizes.get("point", 0), "marker")
+        chosen = types == kind
+        if not chosen.any():
+            raise KeyError(f"no point of type {kind!r}; the types here are {sorted(set(types.tolist()))}")
+        da = ds[variable].isel(point=np.flatnonzero(chosen))
+        units = set(da["point_units"].values.tolist()) if "point_units" in da.coords else set()
+        if len(units) == 1:
+            da.attrs = {**da.attrs, "units": units.pop()}
+        return da
+
     # -- resampling (c3dxr.resample) ------------------------------------------------------
 
     def analogs_at_point_rate(self, how: Any = "mean", **kwargs: Any) -> xr.DataArray:

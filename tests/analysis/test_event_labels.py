@@ -34,7 +34,7 @@ def test_labels_match_whatever_the_spelling(tmp_path, spelling) -> None:
     ds = trial(tmp_path, [spelling] * 6, ["Left", "Left", "right", "Right", "LEFT", "Right"], STRIKES)
     cycles = ds.c3d.gait_cycles()
     # left strikes at 0.1, 0.5, 0.9 and right ones at 0.3, 0.7, 1.1 (contexts in any case): two cycles each
-    assert sorted(zip(cycles["start_time"].round(3), cycles["end_time"].round(3))) == [
+    assert sorted(zip(cycles["start_time"].round(3), cycles["end_time"].round(3), strict=True)) == [
         (0.1, 0.5),
         (0.3, 0.7),
         (0.5, 0.9),
@@ -111,3 +111,16 @@ def test_normalising_emg_averages_before_resampling(tmp_path) -> None:
     assert np.std(averaged - envelope) < 0.45 < 0.8 < np.std(picked - envelope)  # noise / sqrt(10) vs noise
     with pytest.raises(ValueError, match="analog must be"):
         ds.c3d.normalize("A", "B", analog="median")
+
+
+def test_a_point_type_carries_its_units(tmp_path) -> None:
+    """Vicon's POINT:ANGLES with POINT:ANGLE_UNITS 'deg': the angles say deg, the markers mm."""
+    extra = {"POINT:ANGLES": ["LKneeAngles"], "POINT:ANGLE_UNITS": "deg"}
+    path = tmp_path / "angles.c3d"
+    path.write_bytes(c3d_bytes(np.ones((4, 2, 3)), point_labels=["LANK", "LKneeAngles"], extra=extra))
+    ds = c3dxr.open_dataset(path, errors="raise")
+    angles = ds.c3d.point_type("angle")
+    assert angles["point"].values.tolist() == ["LKneeAngles"] and angles.attrs["units"] == "deg"
+    assert ds.c3d.point_type("marker").attrs["units"] == "mm" == ds["points"].attrs["units"]
+    with pytest.raises(KeyError, match=r"no point of type 'force'; the types here are \['angle', 'marker'\]"):
+        ds.c3d.point_type("force")

@@ -16,7 +16,6 @@ import pytest
 import xarray as xr
 
 import c3dxr
-from c3dxr.analysis import forceplate
 from tests.support.corpus import CORPUS
 
 SAMPLE = CORPUS / "c3d.org/sample08/TESTAPI.c3d"
