@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ._model.attributes import LAYOUT_ATTR
+from ._model.attributes import LAYOUT_ATTR, unique_labels
 from .error import C3DError
 
 
@@ -65,6 +65,33 @@ class C3DAccessor:
         if array.size != int(np.prod(dims, dtype=np.int64)):
             raise C3DError(f"{key} holds {array.size} values; its stored dimensions {dims} need more or fewer")
         return array.reshape(dims, order="F")
+
+    def subject(self, name: str) -> xr.Dataset:
+        """The points of one subject of a file whose labels carry subject prefixes
+        (SUBJECTS:USES_PREFIXES, ``A22:LANK``), indexed by the bare labels (``LANK``); the
+        stored labels stay in ``point_label``, so ``to_c3d`` writes them as they were.
+
+        Parameters
+        ----------
+        name
+            A value of the ``point_subject`` coordinate (a SUBJECTS:NAMES entry).
+
+        Raises
+        ------
+        KeyError
+            No such subject (the message lists the subjects there are).
+        """
+        ds = self._ds
+        if "point_subject" not in ds.coords:
+            raise KeyError("the Dataset has no point_subject coordinate: its labels carry no subject prefixes")
+        subjects = ds["point_subject"].values
+        chosen = np.flatnonzero(subjects == name)
+        if chosen.size == 0:
+            raise KeyError(f"no subject {name!r}; the subjects are {sorted(set(subjects.tolist()) - {''})}")
+        part = ds.isel(point=chosen)
+        if "point_label" not in part.coords:
+            part = part.assign_coords(point_label=("point", part["point"].values))
+        return part.assign_coords(point=("point", unique_labels(part["point_name"].values.tolist(), "point")))
 
     def point_type(self, kind: str, variable: str = "points") -> xr.DataArray:
         """The points of one ``point_type`` ("marker", "angle", "force", …) with that type's

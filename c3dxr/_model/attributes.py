@@ -84,6 +84,21 @@ def unique_labels(labels: Iterable[str], kind: str) -> list[str]:
     return out
 
 
+def label_prefixes(uses_prefixes: Any, prefixes: Any) -> list[str]:
+    """The subject prefixes of point labels (Vicon's SUBJECTS:LABEL_PREFIXES, ``A22:``) when
+    SUBJECTS:USES_PREFIXES is non-zero; [] otherwise."""
+    if uses_prefixes is None or not np.size(uses_prefixes) or not np.ravel(uses_prefixes)[0]:
+        return []
+    items = [prefixes] if isinstance(prefixes, str) else list(prefixes) if prefixes is not None else []
+    return [str(p) for p in items if str(p)]
+
+
+def split_prefix(label: str, prefixes: list[str]) -> tuple[int, str]:
+    """(index of the longest prefix ``label`` starts with, or -1; the label without it)."""
+    best = max((k for k, p in enumerate(prefixes) if label.startswith(p)), key=lambda k: len(prefixes[k]), default=-1)
+    return best, label[len(prefixes[best]) :] if best >= 0 else label
+
+
 def infer_type(value: Any) -> int:
     """The C3D type of an attribute value that no layout describes."""
     if isinstance(value, str) or (isinstance(value, (list, tuple)) and value and isinstance(value[0], str)):

@@ -22,7 +22,16 @@ from .._records.header import EVENT_SLOTS
 from .._records.parameter import CHAR, Group, decode_text
 from .._records.reader import C3DFile
 from ..error import report
-from .attributes import HEADER_ATTR, LAYOUT_ATTR, POINT_TYPES, UNSIGNED_PARAMETERS, attribute_value, unique_labels
+from .attributes import (
+    HEADER_ATTR,
+    LAYOUT_ATTR,
+    POINT_TYPES,
+    UNSIGNED_PARAMETERS,
+    attribute_value,
+    label_prefixes,
+    split_prefix,
+    unique_labels,
+)
 from .lazy import FrameSource, lazy_variable
 
 
@@ -83,7 +92,8 @@ class _Builder:
         origin = 1 if d.first_frame >= 1 else 0
         steps = np.arange(d.first_frame - origin, d.first_frame - origin + n_frames, dtype=np.float64)
         time = steps / d.point_rate if d.point_rate > 0 else np.full(n_frames, np.nan)
-        point_index = unique_labels(point_labels, "point")
+        subjects = self._subjects(point_labels)
+        point_index = unique_labels(subjects.pop("bare", point_labels), "point")
         channel_index = unique_labels(channel_labels, "channel")
 
         coords: dict[str, Any] = {
@@ -100,6 +110,7 @@ class _Builder:
             "channel_scale": ("channel", d.analog_scale.astype(np.float32)),
             "channel_offset": ("channel", d.analog_offset.astype(np.float32)),
         }
+        coords.update(subjects)
         if point_index != point_labels:
             coords["point_label"] = ("point", _string_coord(point_labels))
         if channel_index != channel_labels:
@@ -129,6 +140,29 @@ class _Builder:
         attrs.update(self._parameter_attrs())
         attrs[HEADER_ATTR] = self._header_json()
         return xr.Dataset(data_vars, coords, attrs)
+
+    def _subjects(self, labels: list[str]) -> dict[str, Any]:
+        """``point_subject`` and ``point_name`` (the label without its subject prefix) when
+        SUBJECTS:USES_PREFIXES says labels carry SUBJECTS:LABEL_PREFIXES (``A22:LANK``); with
+        one subject, ``bare`` too: the labels that make the ``point`` index (``LANK``).  The
+        stored labels stay in ``point_label`` and are written back as they were."""
+        c3d = self.c3d
+        uses = c3d.numbers("SUBJECTS", "USES_PREFIXES")
+        prefixes = label_prefixes(uses, c3d.strings("SUBJECTS", "LABEL_PREFIXES"))
+        if not prefixes:
+            return {}
+        names = c3d.strings("SUBJECTS", "NAMES")
+        which = [split_prefix(label, prefixes) for label in labels]
+        subject = [
+            (names[k] if k < len(names) and names[k] else prefixes[k].rstrip(":")) if k >= 0 else "" for k, _ in which
+        ]
+        out: dict[str, Any] = {
+            "point_subject": ("point", _string_coord(subject)),
+            "point_name": ("point", _string_coord([bare for _, bare in which])),
+        }
+        if len({k for k, _ in which if k >= 0}) == 1:
+            out["bare"] = [bare for _, bare in which]
+        return out
 
     def _point_types(self, labels: list[str], marker_units: str) -> dict[str, Any]:
         """``point_type`` (marker, angle, force, moment, power, scalar, reaction) and

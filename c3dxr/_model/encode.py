@@ -30,8 +30,10 @@ from .attributes import (
     HEADER_ATTR,
     LAYOUT_ATTR,
     POINT_TYPES,
+    label_prefixes,
     numbers_value,
     parameter_from_attribute,
+    split_prefix,
     strings_value,
     unique_labels,
 )
@@ -128,10 +130,16 @@ def _strings(ds: xr.Dataset, name: str, dim: str, fill: str = "") -> list[str]:
 
 
 def _labels(ds: xr.Dataset, dim: str, stored: str) -> list[str]:
-    """Labels to write: the stored ones when they still make the index, else the index."""
+    """Labels to write: the stored ones when they still make the index (directly, or without
+    their subject prefixes: SUBJECTS:LABEL_PREFIXES), else the index."""
     index = _strings(ds, dim, dim)
-    if stored in ds.coords and unique_labels(_strings(ds, stored, dim), dim) == index:
-        return _strings(ds, stored, dim)
+    if stored in ds.coords:
+        labels = _strings(ds, stored, dim)
+        prefixes = label_prefixes(ds.attrs.get("SUBJECTS:USES_PREFIXES"), ds.attrs.get("SUBJECTS:LABEL_PREFIXES"))
+        if unique_labels(labels, dim) == index:
+            return labels
+        if prefixes and unique_labels([split_prefix(label, prefixes)[1] for label in labels], dim) == index:
+            return labels
     if len(set(index)) != len(index):
         raise C3DError(f"the {dim} labels are not unique")
     return index
