@@ -308,11 +308,11 @@ def _netcdf(ds: xr.Dataset, target: Path) -> None:
 def _tables(ds: xr.Dataset, target: Path, fmt: str) -> None:
     for variable, path in zip(("points", "analogs"), _written(target, fmt, ds), strict=False):
         df = to_dataframe(ds, variable)
-        if fmt == "csv":
+        df.columns = [":".join(map(str, c)) if isinstance(c, tuple) else str(c) for c in df.columns]  # LASI:x
+        if fmt == "csv":  # the same columns as parquet; from_dataframe reads both back
             df.to_csv(path)
         else:
             df.attrs = {}  # the round-trip attrs hold arrays, which parquet's JSON metadata cannot
-            df.columns = [":".join(map(str, c)) if isinstance(c, tuple) else str(c) for c in df.columns]
             df.to_parquet(path)
 
 

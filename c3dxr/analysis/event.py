@@ -292,7 +292,7 @@ def window_means(flat: xr.DataArray, times: np.ndarray, centres: np.ndarray, wid
     values = flat.transpose("sample", *rest).values.astype(np.float64)
     t = np.asarray(times, np.float64)
     shape = values.shape[1:]
-    values = values.reshape(len(t), -1)
+    values = values.reshape(len(t), int(np.prod(shape, dtype=np.int64)))
     out = np.full((len(centres), values.shape[1]), np.nan)
     if len(t) >= 2:
         missing = np.isnan(values)

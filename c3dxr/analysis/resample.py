@@ -118,7 +118,7 @@ def interpolate(values: np.ndarray, times: np.ndarray, new_times: np.ndarray, *,
     if values.shape[0] != n:
         raise ValueError(f"{values.shape[0]} values along the axis but {n} times")
     shape = (new.size, *values.shape[1:])
-    flat = values.reshape(n, -1).astype(np.float64)
+    flat = values.reshape(n, int(np.prod(values.shape[1:], dtype=np.int64))).astype(np.float64)
     out = np.full((new.size, flat.shape[1]), np.nan)
     if n == 0 or new.size == 0:
         return np.moveaxis(out.reshape(shape), 0, axis)

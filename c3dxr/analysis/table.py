@@ -28,6 +28,16 @@ import xarray as xr
 from .resample import analog_rate, frame_origin, point_rate
 
 ROW_DIMS = ("frame", "subsample")
+ROW_LEVELS = ("frame", "subsample", "time")  # the index levels of a wide table (subsample for analog data)
+TIME_DECIMALS = 12
+# the column dimensions of each variable, for a table whose column names were lost (CSV)
+VARIABLE_COLUMNS = {
+    "points": ["point", "axis"],
+    "residuals": ["point"],
+    "camera_masks": ["point"],
+    "analogs": ["channel"],
+}
+AXIS_SEPARATOR = ":"  # flat column names of points: "LASI:x" (the CLI's CSV and parquet)
 TIME_COORD = {"units": "s", "long_name": "time of the frame on the EVENT:TIMES clock"}
 
 
@@ -54,17 +64,25 @@ def to_dataframe(ds: xr.Dataset, variable: str = "points", *, form: str = "wide"
         "frame_origin": frame_origin(ds),
         "attrs": dict(da.attrs),
         "dtype": str(da.dtype),
+        "subsamples": n_sub,
+        "frame_range": [int(frames[0]) if n_frames else 1, n_frames],  # for a table without rows
         "coords": {
-            name: (c.dims[0], np.asarray(c.values))
+            name: (c.dims[0], np.asarray(c.values), dict(c.attrs))
             for name, c in da.coords.items()
             if c.ndim == 1 and c.dims[0] in cols and name != c.dims[0]
         },
     }
     if "subsample" in rows:
         attrs["ANALOG:RATE"] = analog_rate(ds)
-        row_time = (time[:, None] + subsample[None, :] / attrs["ANALOG:RATE"]).reshape(-1)
+        # a frame's first sample at its own time; the others rounded to 1e-12 s, so that they
+        # print as the decimals they are (0.01625, not 0.016250000000000001)
+        later = np.round(time[:, None] + subsample[None, 1:] / attrs["ANALOG:RATE"], TIME_DECIMALS)
+        row_time = np.concatenate([time[:, None], later], axis=1).reshape(-1)
     else:
         row_time = time
+    row_levels = {"frame": np.repeat(frames, n_sub)}
+    if "subsample" in rows:
+        row_levels["subsample"] = np.tile(subsample, n_frames)
     labels = [np.asarray(ds[d].values) if d in ds.coords else np.arange(da.sizes[d]) for d in cols]
     attrs["labels"] = dict(zip(cols, labels, strict=True))
     n_rows, n_cols = n_frames * n_sub, int(np.prod([len(v) for v in labels], dtype=np.int64))
@@ -76,10 +94,11 @@ def to_dataframe(ds: xr.Dataset, variable: str = "points", *, form: str = "wide"
             columns = pd.Index(labels[0], name=cols[0])
         else:
             columns = pd.Index([variable])
-        df = pd.DataFrame(values, index=pd.Index(row_time, name="time"), columns=columns, copy=False)
+        index = pd.MultiIndex.from_arrays([*row_levels.values(), row_time], names=[*row_levels, "time"])
+        df = pd.DataFrame(values, index=index, columns=columns, copy=False)
     else:
         grids = np.meshgrid(*[np.arange(len(v)) for v in labels], indexing="ij") if cols else []
-        repeat = max(n_cols, 1) if cols else 1
+        repeat = n_cols if cols else 1
         data: dict[str, Any] = {"frame": np.repeat(np.repeat(frames, n_sub), repeat)}
         if "subsample" in rows:
             data["subsample"] = np.repeat(np.tile(subsample, n_frames), repeat)
@@ -111,9 +130,13 @@ def from_dataframe(
     the last row are NaN (0 for an integer variable)."""
     attrs = df.attrs
     long = "value" in df.columns and not isinstance(df.columns, pd.MultiIndex)
+    if not long:
+        df = _wide_rows_indexed(df)
+    levels = {name: df.index.get_level_values(name).to_numpy() for name in df.index.names if name in ROW_LEVELS}
     if long:
         cols = [c for c in df.columns if c not in ("frame", "subsample", "value")]
     else:
+        df = _named_columns(df, variable or attrs.get("variable"), "subsample" in levels)
         cols = [n for n in df.columns.names if n is not None]
     stored_dims = list(attrs.get("dims", []))
     if variable is None:
@@ -121,11 +144,14 @@ def from_dataframe(
             "analogs" if cols == ["channel"] else "points" if cols == ["point", "axis"] else "value"
         )
     has_sub = (
-        "subsample" in stored_dims or (long and "subsample" in df.columns) or (not stored_dims and cols == ["channel"])
+        "subsample" in stored_dims
+        or (long and "subsample" in df.columns)
+        or "subsample" in levels
+        or (not stored_dims and cols == ["channel"])
     )
-    rate = float(rate or attrs.get("POINT:RATE") or _rate_from_index(df, long, has_sub, analog_rate))
+    times = np.asarray(levels["time"] if "time" in levels else df.index.values, dtype=np.float64)
+    rate = float(rate or attrs.get("POINT:RATE") or _rate_from_rows(df, long, has_sub, levels, times))
     origin = int(attrs.get("frame_origin", 1))
-    times = np.asarray(df.index.values, dtype=np.float64)
 
     if long:
         values = df["value"].to_numpy()
@@ -146,9 +172,10 @@ def from_dataframe(
         values = values.astype(attrs["dtype"])
     if has_sub:
         a_rate = float(analog_rate or attrs.get("ANALOG:RATE") or 0.0)
-        if long and "frame" in df.columns and "subsample" in df.columns:
-            frames, subs = df["frame"].to_numpy(np.int64), df["subsample"].to_numpy(np.int64)
-            n_sub = int(subs.max()) + 1 if subs.size else 1
+        if long and "frame" in df.columns and "subsample" in df.columns or {"frame", "subsample"} <= set(levels):
+            source = df if long else levels
+            frames, subs = np.asarray(source["frame"], np.int64), np.asarray(source["subsample"], np.int64)
+            n_sub = int(subs.max()) + 1 if subs.size else int(attrs.get("subsamples", 1))
             a_rate = a_rate or rate * n_sub
         else:
             if not a_rate:
@@ -159,15 +186,17 @@ def from_dataframe(
             frames, subs = k // n_sub + origin, k % n_sub
     else:
         n_sub = 1
-        frames = (
-            df["frame"].to_numpy(np.int64)
-            if long and "frame" in df.columns
-            else np.floor(times * rate + 0.5).astype(np.int64) + origin
-        )
+        if long and "frame" in df.columns:
+            frames = df["frame"].to_numpy(np.int64)
+        elif "frame" in levels:
+            frames = np.asarray(levels["frame"], np.int64)
+        else:
+            frames = np.floor(times * rate + 0.5).astype(np.int64) + origin
         subs = np.zeros(len(frames), dtype=np.int64)
 
-    first = int(frames.min()) if frames.size else 1
-    n_frames = int(frames.max()) - first + 1 if frames.size else 0
+    empty_range = attrs.get("frame_range", [1, 0])  # a table without rows: the frames it had
+    first = int(frames.min()) if frames.size else int(empty_range[0])
+    n_frames = int(frames.max()) - first + 1 if frames.size else int(empty_range[1])
     shape = [n_frames, *([n_sub] if has_sub else []), *(len(v) for v in labels)]
     if values.dtype == object:
         values = values.astype(np.float64)
@@ -194,9 +223,9 @@ def from_dataframe(
     for dim, lab in zip(cols, labels, strict=True):
         coords[dim] = (dim, lab)
     stored_labels = attrs.get("labels", {})
-    for name, (dim, value) in attrs.get("coords", {}).items():  # only onto the labels they were recorded for
+    for name, (dim, value, *coord_attrs) in attrs.get("coords", {}).items():  # onto the labels they were recorded for
         if dim in cols and dim in stored_labels and np.array_equal(coords[dim][1], stored_labels[dim]):
-            coords[name] = (dim, np.asarray(value))
+            coords[name] = (dim, np.asarray(value), *coord_attrs)
     order = stored_dims if set(stored_dims) == set(dims) else dims
     da = xr.DataArray(out, dims=dims, coords=coords, attrs=dict(attrs.get("attrs", {}))).transpose(*order)
     ds_attrs: dict[str, Any] = {"POINT:RATE": rate}
@@ -235,14 +264,59 @@ def _place(values: np.ndarray, labels: list[np.ndarray], positions: list[np.ndar
     return out
 
 
-def _rate_from_index(df: pd.DataFrame, long: bool, has_sub: bool, analog_rate: float | None) -> float:
-    """POINT:RATE from the time step of a table without attrs."""
-    times = np.unique(np.asarray(df.index.values, dtype=np.float64))
-    if times.size < 2:
+def _rate_from_rows(
+    df: pd.DataFrame, long: bool, has_sub: bool, levels: dict[str, np.ndarray], times: np.ndarray
+) -> float:
+    """POINT:RATE of a table without attrs: frames per second between its frames' rows (the
+    frame numbers from the index or a column), else from its time step."""
+    frames = levels.get("frame", df["frame"].to_numpy() if long and "frame" in df.columns else None)
+    if frames is not None:
+        frames = np.asarray(frames, np.float64)
+        first = np.asarray(levels.get("subsample", df["subsample"] if long and "subsample" in df.columns else 0)) == 0
+        f, t = frames[first] if first.ndim else frames, times[first] if first.ndim else times
+        order = np.unique(f, return_index=True)[1]
+        f, t = f[order], t[order]
+        if f.size >= 2:
+            return float(np.median(np.diff(f) / np.diff(t)))
+    unique = np.unique(times)
+    if unique.size < 2:
         raise ValueError("the point rate is unknown: pass rate=")
-    step = float(np.median(np.diff(times)))
+    step = float(np.median(np.diff(unique)))
     if not has_sub:
         return 1.0 / step
     if long and "subsample" in df.columns:
         return 1.0 / step / (int(df["subsample"].max()) + 1)
     raise ValueError("the point rate of an analog table is unknown: pass rate=")
+
+
+def _wide_rows_indexed(df: pd.DataFrame) -> pd.DataFrame:
+    """A wide table read back from CSV without ``index_col`` (``frame``, ``subsample`` and
+    ``time`` as its first columns) with those as its index levels, as ``to_dataframe`` made it."""
+    if isinstance(df.columns, pd.MultiIndex) or "time" not in df.columns:
+        return df
+    rows = [c for c in ROW_LEVELS if c in df.columns]
+    return df.set_index(rows)
+
+
+def _named_columns(df: pd.DataFrame, variable: str | None, has_sub: bool) -> pd.DataFrame:
+    """Columns named by their dimensions when CSV lost the names: ``point`` × ``axis`` from
+    flat ``LASI:x`` names (or ``variable="points"``), else the variable's one dimension
+    (``channel`` for analog data, told by a ``subsample`` level too; ``point`` for residuals
+    and camera masks)."""
+    if isinstance(df.columns, pd.MultiIndex) or df.columns.name is not None or not len(df.columns):
+        return df
+    names = [str(c) for c in df.columns]
+    flat_points = all(AXIS_SEPARATOR in n and n.rsplit(AXIS_SEPARATOR, 1)[1] in ("x", "y", "z") for n in names)
+    if variable == "points" or variable is None and flat_points and not has_sub:
+        if not flat_points:
+            raise ValueError(f"points columns are named POINT{AXIS_SEPARATOR}AXIS (LASI:x), not {names[:3]}")
+        pairs = [tuple(n.rsplit(AXIS_SEPARATOR, 1)) for n in names]
+        return df.set_axis(pd.MultiIndex.from_tuples(pairs, names=["point", "axis"]), axis=1)
+    if variable is None:
+        if not has_sub:
+            raise ValueError(
+                "the table's columns lost their names (CSV): pass variable= (residuals, camera_masks, ...)"
+            )
+        variable = "analogs"
+    dims = VARIABLE_COLUMNS.get(variable, ["channel" if has_sub else "point"])
+    return df.rename_axis(columns=dims[0])

@@ -50,8 +50,9 @@ def _trial(first: int = 11) -> xr.Dataset:
 def test_wide_points_by_hand() -> None:
     ds = _trial()
     df = table.to_dataframe(ds)
-    assert df.index.name == "time" and df.columns.names == ["point", "axis"]
-    np.testing.assert_array_equal(df.index.values, ds.time.values)
+    assert df.index.names == ["frame", "time"] and df.columns.names == ["point", "axis"]
+    np.testing.assert_array_equal(df.index.get_level_values("time"), ds.time.values)
+    np.testing.assert_array_equal(df.index.get_level_values("frame"), ds.frame.values)
     assert list(df.columns[:4]) == [("LASI", "x"), ("LASI", "y"), ("LASI", "z"), ("RASI", "x")]
     for point in ds.point.values:
         for axis in "xyz":
@@ -66,8 +67,11 @@ def test_wide_analogs_indexed_by_sample_time() -> None:
     ds = _trial()
     df = table.to_dataframe(ds, "analogs")
     assert df.columns.name == "channel" and list(df.columns) == ["Fz", "EMG"]
+    assert df.index.names == ["frame", "subsample", "time"]
     by_hand = (ds.time.values[:, None] + np.arange(SUB)[None, :] / (RATE * SUB)).ravel()
-    np.testing.assert_allclose(df.index.values, by_hand, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(df.index.get_level_values("time"), by_hand, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(df.index.get_level_values("frame"), np.repeat(ds.frame.values, SUB))
+    np.testing.assert_array_equal(df.index.get_level_values("subsample"), np.tile(np.arange(SUB), len(ds.frame)))
     np.testing.assert_array_equal(df["EMG"].to_numpy(), ds.analogs.values[:, :, 1].ravel())
 
 

@@ -190,12 +190,15 @@ def test_convert_netcdf_zarr_c3d(capsys: pytest.CaptureFixture[str], tmp_path: P
 def test_convert_csv(capsys: pytest.CaptureFixture[str], tmp_path: Path, c3d: Path) -> None:
     source = c3dxr.open_dataset(c3d).load()
     assert run(capsys, "convert", c3d, "-o", tmp_path / "t.csv")[0] == 0
-    points = pd.read_csv(tmp_path / "t.csv", header=[0, 1], index_col=0)
-    assert list(points.columns[:3]) == [("LASI", "x"), ("LASI", "y"), ("LASI", "z")]
+    points = pd.read_csv(tmp_path / "t.csv", index_col=[0, 1])  # frame, time
+    assert list(points.columns[:3]) == ["LASI:x", "LASI:y", "LASI:z"]  # as in parquet
     np.testing.assert_allclose(points.to_numpy(), source.points.values.reshape(50, 9), rtol=1e-6)
-    analogs = pd.read_csv(tmp_path / "t_analogs.csv", index_col=0)
+    analogs = pd.read_csv(tmp_path / "t_analogs.csv", index_col=[0, 1, 2])  # frame, subsample, time
     assert list(analogs.columns) == ["Fz", "EMG1"] and len(analogs) == 500
-    np.testing.assert_allclose(analogs.index[:2], [0.0, 0.001])
+    np.testing.assert_allclose(analogs.index.get_level_values("time")[:2], [0.0, 0.001])
+    # and back, from the plain read
+    back = c3dxr.table.from_dataframe(pd.read_csv(tmp_path / "t.csv"))
+    np.testing.assert_allclose(back.points.values, source.points.values, rtol=1e-6)
 
 
 def test_convert_parquet(capsys: pytest.CaptureFixture[str], tmp_path: Path, c3d: Path) -> None:
