@@ -328,7 +328,11 @@ def fits_type(value: float, type_: int) -> bool:
     return value == round(value) and low <= value <= high
 
 
-NUMBER_DTYPES = {BYTE: np.dtype(np.int8), INT: np.dtype(np.int16), FLOAT: np.dtype(np.float32)}  # values as decoded
+NUMBER_DTYPES: dict[int, np.dtype] = {
+    BYTE: np.dtype(np.int8),
+    INT: np.dtype(np.int16),
+    FLOAT: np.dtype(np.float32),
+}  # as decoded
 
 
 def stored_number(value: float, type_: int) -> float:

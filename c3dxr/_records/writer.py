@@ -156,7 +156,7 @@ def _point(group: str, name: str, section: ParameterSection, block: int) -> bool
         return False
     if pointer.type == CHAR or not fits_type(block, pointer.type):  # else the stored type is kept
         pointer.type = INT
-    pointer.value = np.full(pointer.dims, stored_number(block, pointer.type), NUMBER_DTYPES[pointer.type])
+    pointer.value = np.full(tuple(pointer.dims), stored_number(block, pointer.type), dtype=NUMBER_DTYPES[pointer.type])
     return True
 
 

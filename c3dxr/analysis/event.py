@@ -197,15 +197,6 @@ def normalize(
     context: str | None = ...,
     analog: str = ...,
 ) -> xr.Dataset: ...
-def _found(table: pd.DataFrame, strike: str, context: str | None) -> str:
-    """Why no cycle was found, with the labels and contexts the events do have."""
-    where = f" in context {context!r}" if context is not None else ""
-    return (
-        f"fewer than two {strike!r} events per context{where}; the events have labels "
-        f"{sorted(set(table['label']))} and contexts {sorted(set(table['context']))}"
-    )
-
-
 @overload
 def normalize(
     obj: xr.DataArray,
