@@ -136,6 +136,10 @@ def test_reads_only_the_frames_asked_for(monkeypatch) -> None:
 
     monkeypatch.setattr(FrameSource, "read", spy)
     ds = _open(rows[0])
+    zero = np.ravel(ds.attrs.get("FORCE_PLATFORM:ZERO", [0, 0]))
+    opened = [(max(int(zero[0]), 1) - 1, int(zero[1]))] if "channel_baseline" in ds.coords else []
+    assert [r for r in reads if r[1] > r[0]] == opened  # opening reads the ZERO frames alone (channel_baseline)
+    reads.clear()
     _ = ds.analogs.isel(frame=slice(100, 110)).values
     assert [r for r in reads if r[1] > r[0]] == [(100, 110)]
 
