@@ -34,6 +34,7 @@ def as_trial(ds: xr.Dataset) -> xr.Dataset:
             "channel_label",
             "channel_scale",
             "channel_offset",
+            "channel_baseline",  # per file; a stack takes the ZERO frames of each trial's own frames
         )
         if c in ds.coords
     ]
