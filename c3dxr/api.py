@@ -121,6 +121,15 @@ def to_netcdf(
 ) -> None:
     """Write a Dataset of c3dxr as netCDF-4 (C3D -> netCDF -> C3D loses nothing).
 
+    Parameters
+    ----------
+    ds
+        The Dataset.
+    path
+        The file to write.
+    engine, format
+        As for :meth:`xarray.Dataset.to_netcdf`.
+
     ``engine`` defaults to ``"h5netcdf"``, installed with c3dxr (netCDF-4 holds every attribute
     c3dxr makes: lists of strings, unsigned counts).  netCDF3 (``engine="scipy"``, or a
     ``NETCDF3_*`` ``format``) cannot: then, unless the Dataset has none of those, this raises

@@ -39,8 +39,18 @@ CONTEXT_CODES = {"LHS": (STRIKE, "Left"), "RHS": (STRIKE, "Right"), "LTO": (OFF,
 
 
 def spelling(text: str) -> str:
-    """The form labels and contexts are matched in: case, spaces, ``_`` and ``-`` ignored
-    ("Foot Strike", "foot strike", "FootStrike" and "FOOT_STRIKE" are one label)."""
+    """The form labels and contexts are matched in: case, spaces, ``_`` and ``-`` ignored.
+
+    Parameters
+    ----------
+    text
+        A label or context.
+
+    Returns
+    -------
+    str
+        ``"footstrike"`` for "Foot Strike", "foot strike", "FootStrike" and "FOOT_STRIKE".
+    """
     return "".join(c for c in str(text).casefold() if c not in " _-")
 
 
@@ -276,9 +286,26 @@ def normalize(
 
 
 def window_means(flat: xr.DataArray, times: np.ndarray, centres: np.ndarray, width: float) -> xr.DataArray:
-    """(percent, …) the mean of the linear interpolant of ``flat`` (sample, …), sampled at
-    increasing ``times``, over ``centre ± width / 2`` clipped to the data, for each centre;
-    NaN where the window holds a missing sample or lies outside the data."""
+    """Box averages of a sampled signal: the low-pass of :func:`normalize` (``analog="mean"``).
+
+    Parameters
+    ----------
+    flat
+        (sample, …) values, as :func:`c3dxr.analysis.resample.flat_analogs` gives them.
+    times
+        The samples' times, increasing.
+    centres
+        The output times.
+    width
+        The window: ``centre ± width / 2``, clipped to the data.
+
+    Returns
+    -------
+    xarray.DataArray
+        (percent, …) the mean of the linear interpolant of ``flat`` over each window (exact for
+        a linear signal); NaN where the window holds a missing sample or its centre lies
+        outside the data.
+    """
     rest = [d for d in flat.dims if d != "sample"]
     values = flat.transpose("sample", *rest).values.astype(np.float64)
     t = np.asarray(times, np.float64)

@@ -344,10 +344,22 @@ def _length_unit(ds: xr.Dataset) -> str:
 
 
 def recorded_baseline(ds: xr.Dataset) -> tuple[np.ndarray, tuple[int, int]] | None:
-    """The recording's baseline: ``channel_baseline`` (each channel's mean over the file's ZERO
-    frames, made at open) and the frame numbers it spans, or None for a Dataset without one
-    (built by hand: then ZERO counts the Dataset's own frames, :func:`baseline_frames`) or
-    whose FORCE_PLATFORM:ZERO was edited since (it no longer says the ``zero`` it was made from)."""
+    """The recording's baseline, read at open.
+
+    Parameters
+    ----------
+    ds
+        A Dataset; its ``channel_baseline`` coordinate holds each channel's mean over the
+        file's ZERO frames.
+
+    Returns
+    -------
+    tuple or None
+        (means per channel, (first, last) frame numbers), or None for a Dataset without one
+        (built by hand: then ZERO counts the Dataset's own frames, :func:`baseline_frames`) or
+        whose FORCE_PLATFORM:ZERO was edited since (it no longer says the ``zero`` it was made
+        from).
+    """
     if "channel_baseline" not in ds.coords or ds["channel_baseline"].dims != ("channel",):
         return None
     attrs = ds["channel_baseline"].attrs
