@@ -138,8 +138,11 @@ def _labels(ds: xr.Dataset, dim: str, stored: str) -> list[str]:
         prefixes = label_prefixes(ds.attrs.get("SUBJECTS:USES_PREFIXES"), ds.attrs.get("SUBJECTS:LABEL_PREFIXES"))
         if unique_labels(labels, dim) == index:
             return labels
-        if prefixes and unique_labels([split_prefix(label, prefixes)[1] for label in labels], dim) == index:
-            return labels
+        if prefixes:  # each stored label whose bare form still names its entry, else the index's
+            bare = unique_labels([split_prefix(label, prefixes)[1] for label in labels], dim)
+            merged = [label if b == i else i for label, b, i in zip(labels, bare, index, strict=True)]
+            if len(set(merged)) == len(merged):
+                return merged
     if len(set(index)) != len(index):
         raise C3DError(f"the {dim} labels are not unique")
     return index

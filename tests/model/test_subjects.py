@@ -43,6 +43,10 @@ def test_one_subject_is_selected_by_the_bare_label(tmp_path) -> None:
     np.testing.assert_allclose(ds["points"].sel(point="LANK").values, points[:, 0], rtol=1e-6)
     c3dxr.to_c3d(ds.sel(point=["RANK", "LANK"]), tmp_path / "again.c3d")
     assert stored_labels(tmp_path / "again.c3d") == ["A22:RANK", "A22:LANK"]  # written as they were
+    new = ds.isel(point=[0]).assign_coords(point=["NEW"], point_label=("point", [""]))
+    added = xr.concat([ds, new], "point", data_vars="minimal", coords="minimal", compat="override")
+    c3dxr.to_c3d(added, tmp_path / "added.c3d")  # a point added by hand: the others keep their prefix
+    assert stored_labels(tmp_path / "added.c3d") == [*labels, "NEW"]
     c3dxr.to_c3d(ds, tmp_path / "whole.c3d")
     xr.testing.assert_identical(c3dxr.open_dataset(tmp_path / "whole.c3d", errors="raise").load(), ds.load())
 
