@@ -179,7 +179,8 @@ class C3DAccessor:
         return gait_cycles(self._ds, **kwargs)
 
     def normalize(self, start: float | str, end: float | str, **kwargs: Any) -> xr.Dataset:
-        """The data from ``start`` to ``end`` on 0–100 % (``samples=101``), by linear interpolation."""
+        """The data from ``start`` to ``end`` on 0–100 % (``samples=101``): points by linear
+        interpolation, analog data averaged over each step (``analog="mean"``) or interpolated."""
         from .analysis.event import normalize
 
         return normalize(self._ds, start, end, **kwargs)
@@ -209,7 +210,7 @@ class C3DAccessor:
     def platforms(self, **kwargs: Any) -> xr.Dataset:
         """Force, moment, centre of pressure and free moment of each force plate in the lab frame,
         (frame, subsample, platform, axis): see :func:`c3dxr.platform.forces` (``threshold=``,
-        ``baseline=``, ``cop_correction=``, ``errors=``)."""
+        ``baseline=``, ``loaded_force=``, ``cop_correction=``, ``errors=``)."""
         from .analysis.forceplate import forces
 
         return forces(self._ds, **kwargs)
