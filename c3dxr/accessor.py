@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ._model.attributes import LAYOUT_ATTR
+from ._model.attributes import LAYOUT_ATTR, unique_labels
 from .error import C3DError, ErrorPolicy
 
 
@@ -31,6 +31,27 @@ class C3DAccessor:
 
         to_c3d(self._ds, path, **kwargs)
 
+    def to_netcdf(self, path: str | os.PathLike[str], *, engine: str | None = None, format: str | None = None) -> None:
+        """Write the Dataset as netCDF-4 through h5netcdf (a dependency of c3dxr); netCDF3
+        (``engine="scipy"``) raises :class:`~c3dxr.C3DError` naming the attribute it cannot
+        hold and the engine to use, rather than scipy's ``KeyError``.
+
+        Parameters
+        ----------
+        path
+            The file to write.
+        engine, format
+            As for :meth:`xarray.Dataset.to_netcdf`; ``engine`` defaults to ``"h5netcdf"``.
+
+        Raises
+        ------
+        C3DError
+            netCDF3 asked for, and an attribute it cannot store.
+        """
+        from .api import to_netcdf
+
+        to_netcdf(self._ds, path, engine=engine, format=format)
+
     def parameter(self, key: str) -> Any:
         """A parameter attribute in its C3D shape: numbers as an array of the stored dimensions
         (Fortran order, e.g. FORCE_PLATFORM:CORNERS as (3, 4, USED)), strings as stored."""
@@ -45,6 +66,61 @@ class C3DAccessor:
         if array.size != int(np.prod(dims, dtype=np.int64)):
             raise C3DError(f"{key} holds {array.size} values; its stored dimensions {dims} need more or fewer")
         return array.reshape(dims, order="F")
+
+    def subject(self, name: str) -> xr.Dataset:
+        """The points of one subject of a file whose labels carry subject prefixes
+        (SUBJECTS:USES_PREFIXES, ``A22:LANK``), indexed by the bare labels (``LANK``); the
+        stored labels stay in ``point_label``, so ``to_c3d`` writes them as they were.
+
+        Parameters
+        ----------
+        name
+            A value of the ``point_subject`` coordinate (a SUBJECTS:NAMES entry).
+
+        Raises
+        ------
+        KeyError
+            No such subject (the message lists the subjects there are).
+        """
+        ds = self._ds
+        if "point_subject" not in ds.coords:
+            raise KeyError("the Dataset has no point_subject coordinate: its labels carry no subject prefixes")
+        subjects = ds["point_subject"].values
+        chosen = np.flatnonzero(subjects == name)
+        if chosen.size == 0:
+            raise KeyError(f"no subject {name!r}; the subjects are {sorted(set(subjects.tolist()) - {''})}")
+        part = ds.isel(point=chosen)
+        if "point_label" not in part.coords:
+            part = part.assign_coords(point_label=("point", part["point"].values))
+        return part.assign_coords(point=("point", unique_labels(part["point_name"].values.tolist(), "point")))
+
+    def point_type(self, kind: str, variable: str = "points") -> xr.DataArray:
+        """The points of one ``point_type`` ("marker", "angle", "force", …) with that type's
+        units as the ``units`` attribute (POINT:ANGLE_UNITS for angles, …), so that a plot
+        through xarray labels angles ``deg`` rather than the markers' ``mm``.
+
+        Parameters
+        ----------
+        kind
+            A value of the ``point_type`` coordinate.
+        variable
+            ``"points"`` or ``"residuals"``.
+
+        Raises
+        ------
+        KeyError
+            No point of that type (the message lists the types the Dataset has).
+        """
+        ds = self._ds
+        types = ds["point_type"].values if "point_type" in ds.coords else np.full(ds.sizes.get("point", 0), "marker")
+        chosen = types == kind
+        if not chosen.any():
+            raise KeyError(f"no point of type {kind!r}; the types here are {sorted(set(types.tolist()))}")
+        da = ds[variable].isel(point=np.flatnonzero(chosen))
+        units = set(da["point_units"].values.tolist()) if "point_units" in da.coords else set()
+        if len(units) == 1:
+            da.attrs = {**da.attrs, "units": units.pop()}
+        return da
 
     # -- resampling (c3dxr.resample) ------------------------------------------------------
 
@@ -104,7 +180,8 @@ class C3DAccessor:
         return gait_cycles(self._ds, **kwargs)
 
     def normalize(self, start: float | str, end: float | str, **kwargs: Any) -> xr.Dataset:
-        """The data from ``start`` to ``end`` on 0–100 % (``samples=101``), by linear interpolation."""
+        """The data from ``start`` to ``end`` on 0–100 % (``samples=101``): points by linear
+        interpolation, analog data averaged over each step (``analog="mean"``) or interpolated."""
         from .analysis.event import normalize
 
         return normalize(self._ds, start, end, **kwargs)
@@ -134,7 +211,7 @@ class C3DAccessor:
     def platforms(self, **kwargs: Any) -> xr.Dataset:
         """Force, moment, centre of pressure and free moment of each force plate in the lab frame,
         (frame, subsample, platform, axis): see :func:`c3dxr.platform.forces` (``threshold=``,
-        ``baseline=``, ``cop_correction=``, ``errors=``)."""
+        ``baseline=``, ``loaded_force=``, ``cop_correction=``, ``errors=``)."""
         from .analysis.forceplate import forces
 
         return forces(self._ds, **kwargs)

@@ -22,7 +22,16 @@ from .._records.header import EVENT_SLOTS
 from .._records.parameter import CHAR, Group, decode_text
 from .._records.reader import C3DFile
 from ..error import report
-from .attributes import HEADER_ATTR, LAYOUT_ATTR, POINT_TYPES, UNSIGNED_PARAMETERS, attribute_value, unique_labels
+from .attributes import (
+    HEADER_ATTR,
+    LAYOUT_ATTR,
+    POINT_TYPES,
+    UNSIGNED_PARAMETERS,
+    attribute_value,
+    label_prefixes,
+    split_prefix,
+    unique_labels,
+)
 from .lazy import FrameSource, lazy_variable
 
 
@@ -83,7 +92,8 @@ class _Builder:
         origin = 1 if d.first_frame >= 1 else 0
         steps = np.arange(d.first_frame - origin, d.first_frame - origin + n_frames, dtype=np.float64)
         time = steps / d.point_rate if d.point_rate > 0 else np.full(n_frames, np.nan)
-        point_index = unique_labels(point_labels, "point")
+        subjects = self._subjects(point_labels)
+        point_index = unique_labels(subjects.pop("bare", point_labels), "point")
         channel_index = unique_labels(channel_labels, "channel")
 
         coords: dict[str, Any] = {
@@ -100,6 +110,7 @@ class _Builder:
             "channel_scale": ("channel", d.analog_scale.astype(np.float32)),
             "channel_offset": ("channel", d.analog_offset.astype(np.float32)),
         }
+        coords.update(subjects)
         if point_index != point_labels:
             coords["point_label"] = ("point", _string_coord(point_labels))
         if channel_index != channel_labels:
@@ -114,6 +125,9 @@ class _Builder:
             "camera_masks": lazy_variable(source, "camera_masks"),
             "analogs": lazy_variable(source, "analogs"),
         }
+        baseline = self._channel_baseline(data_vars["analogs"], d.first_frame, n_frames)
+        if baseline is not None:
+            coords["channel_baseline"] = baseline
         rotations = self._rotations()
         if rotations is not None:
             rotation_vars, rotation_coords = rotations
@@ -126,6 +140,29 @@ class _Builder:
         attrs.update(self._parameter_attrs())
         attrs[HEADER_ATTR] = self._header_json()
         return xr.Dataset(data_vars, coords, attrs)
+
+    def _subjects(self, labels: list[str]) -> dict[str, Any]:
+        """``point_subject`` and ``point_name`` (the label without its subject prefix) when
+        SUBJECTS:USES_PREFIXES says labels carry SUBJECTS:LABEL_PREFIXES (``A22:LANK``); with
+        one subject, ``bare`` too: the labels that make the ``point`` index (``LANK``).  The
+        stored labels stay in ``point_label`` and are written back as they were."""
+        c3d = self.c3d
+        uses = c3d.numbers("SUBJECTS", "USES_PREFIXES")
+        prefixes = label_prefixes(uses, c3d.strings("SUBJECTS", "LABEL_PREFIXES"))
+        if not prefixes:
+            return {}
+        names = c3d.strings("SUBJECTS", "NAMES")
+        which = [split_prefix(label, prefixes) for label in labels]
+        subject = [
+            (names[k] if k < len(names) and names[k] else prefixes[k].rstrip(":")) if k >= 0 else "" for k, _ in which
+        ]
+        out: dict[str, Any] = {
+            "point_subject": ("point", _string_coord(subject)),
+            "point_name": ("point", _string_coord([bare for _, bare in which])),
+        }
+        if len({k for k, _ in which if k >= 0}) == 1:
+            out["bare"] = [bare for _, bare in which]
+        return out
 
     def _point_types(self, labels: list[str], marker_units: str) -> dict[str, Any]:
         """``point_type`` (marker, angle, force, moment, power, scalar, reaction) and
@@ -148,6 +185,27 @@ class _Builder:
             if [label for label in labels if label in chosen] == members:
                 self.consume("POINT", [name], "point_type")
         return {"point_type": ("point", _string_coord(types)), "point_units": ("point", _string_coord(units))}
+
+    def _channel_baseline(self, analogs: xr.Variable, first_frame: int, n_frames: int) -> Any:
+        """``channel_baseline`` (channel): each channel's mean over the FORCE_PLATFORM:ZERO
+        frames, read at open (those frames only), with the frame numbers they span as the
+        ``frames`` attribute and the ZERO value read as ``zero``.  The force-platform baseline is a property of the recording: held
+        by a coordinate, it survives any selection of frames (docs/analysis.md).  None without
+        a usable ZERO range [first, last] (1-based positions in the file; first 0 means 1)."""
+        zero = self.c3d.numbers("FORCE_PLATFORM", "ZERO")
+        if zero.size < 2 or analogs.shape[2] == 0 or not np.isfinite(zero[:2]).all():
+            return None
+        first, last = max(int(zero[0]), 1), min(int(zero[1]), n_frames)
+        if last < first:
+            return None
+        means = np.asarray(analogs[first - 1 : last].values, np.float64).mean(axis=(0, 1))
+        frames = np.array([first_frame + first - 1, first_frame + last - 1], np.int64)
+        attrs = {
+            "frames": frames,
+            "zero": zero[:2].astype(np.int64),
+            "long_name": "mean over the FORCE_PLATFORM:ZERO frames",
+        }
+        return ("channel", means, attrs)
 
     def _rotations(self) -> tuple[dict[str, Any], dict[str, Any]] | None:
         """``rotations`` (frame, rotation_subsample, segment, row, column): the 4x4 local-to-lab

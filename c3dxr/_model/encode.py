@@ -11,6 +11,7 @@ consistent file.  A Dataset without any C3D attribute gets the groups the format
 from __future__ import annotations
 
 import json
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -20,17 +21,19 @@ import xarray as xr
 
 from .._records.frames import FrameLayout, PointData
 from .._records.header import EVENT_SLOTS, LABEL_KEY, Header
-from .._records.parameter import CHAR, FLOAT, INT, Group, Parameter, ParameterSection
+from .._records.parameter import BYTE, CHAR, FLOAT, INT, Group, Parameter, ParameterSection, fits_type, stored_number
 from .._records.processor import PROCESSORS
 from .._records.rotation import encode_rotations
 from .._records.writer import FileRecords
-from ..error import C3DError
+from ..error import C3DError, C3DWarning, user_stack_level
 from .attributes import (
     HEADER_ATTR,
     LAYOUT_ATTR,
     POINT_TYPES,
+    label_prefixes,
     numbers_value,
     parameter_from_attribute,
+    split_prefix,
     strings_value,
     unique_labels,
 )
@@ -127,10 +130,19 @@ def _strings(ds: xr.Dataset, name: str, dim: str, fill: str = "") -> list[str]:
 
 
 def _labels(ds: xr.Dataset, dim: str, stored: str) -> list[str]:
-    """Labels to write: the stored ones when they still make the index, else the index."""
+    """Labels to write: the stored ones when they still make the index (directly, or without
+    their subject prefixes: SUBJECTS:LABEL_PREFIXES), else the index."""
     index = _strings(ds, dim, dim)
-    if stored in ds.coords and unique_labels(_strings(ds, stored, dim), dim) == index:
-        return _strings(ds, stored, dim)
+    if stored in ds.coords:
+        labels = _strings(ds, stored, dim)
+        prefixes = label_prefixes(ds.attrs.get("SUBJECTS:USES_PREFIXES"), ds.attrs.get("SUBJECTS:LABEL_PREFIXES"))
+        if unique_labels(labels, dim) == index:
+            return labels
+        if prefixes:  # each stored label whose bare form still names its entry, else the index's
+            bare = unique_labels([split_prefix(label, prefixes)[1] for label in labels], dim)
+            merged = [label if b == i else i for label, b, i in zip(labels, bare, index, strict=True)]
+            if len(set(merged)) == len(merged):
+                return merged
     if len(set(index)) != len(index):
         raise C3DError(f"the {dim} labels are not unique")
     return index
@@ -298,7 +310,7 @@ class _Encoder:
         """NAME, NAME2, … holding ``values`` (the stored type kept); stored parts are kept when
         they start with the values, or fall short of them only by ``fill`` entries."""
         parts = self.section.parts(group, name)
-        if parts and parts[0].type != CHAR:
+        if parts and parts[0].type != CHAR and all(fits_type(v, parts[0].type) for v in np.ravel(values)):
             type_ = parts[0].type
         if parts and not _pending(parts) and type_ != CHAR:
             stored = np.concatenate([p.numbers().astype(np.float64) for p in parts])
@@ -328,15 +340,15 @@ class _Encoder:
             self.section.drop(group, extra.name)
 
     def put_value(self, group: str, name: str, value: float, type_: int) -> None:
-        """A scalar: the stored one kept when equal, else replaced (type kept when numeric)."""
+        """A scalar: the stored one kept when equal, else replaced; the stored numeric type is
+        kept when the value fits it (a BYTE count stays BYTE), else ``type_`` is used."""
         old = self.section.get(group, name)
-        if old is not None and old.type in (INT, FLOAT):
+        if old is not None and old.type in (BYTE, INT, FLOAT) and fits_type(value, old.type):
             type_ = old.type
             if (
                 not isinstance(old, _Pending)
                 and old.value.size == 1
-                and float(old.numbers()[0])
-                == float(np.float32(value) if type_ == FLOAT else np.int64(value).astype(np.uint16).view(np.int16))
+                and float(old.numbers()[0]) == float(stored_number(value, type_))
             ):
                 return
         array, shape = numbers_value(
@@ -395,12 +407,14 @@ class _Encoder:
         if self.wants("ANALOG", "GEN_SCALE", gen_scale != 1):
             self.put_value("ANALOG", "GEN_SCALE", gen_scale, FLOAT)
         if rate > 0 and (has_channels and self.wants("ANALOG", "RATE") or self.from_scratch):
-            self.put_value("ANALOG", "RATE", rate * self.n_sub, FLOAT)
+            if not self._keeps_analog_rate(rate):
+                self.put_value("ANALOG", "RATE", rate * self.n_sub, FLOAT)
 
         if self.wants("TRIAL", "ACTUAL_START_FIELD", long) and not self.from_scratch or long:
             for name, frame in (("ACTUAL_START_FIELD", first), ("ACTUAL_END_FIELD", last)):
                 self.put_numbers("TRIAL", name, np.array([frame & 0xFFFF, frame >> 16]), INT)
         self._events()
+        self._baseline_zero(first, last)
 
         rotations = self._rotations()
         layout = FrameLayout(self.processor, self.is_float, self.n_points, self.n_sub, self.n_channels, unsigned)
@@ -430,6 +444,32 @@ class _Encoder:
             stored = self.section.get("POINT", name)
             if isinstance(stored, _Pending) or (stored is None and members):
                 self.put_strings("POINT", name, members)
+
+    def _baseline_zero(self, first: int, last: int) -> None:
+        """FORCE_PLATFORM:ZERO pointing at the frames ``channel_baseline`` came from, counted
+        from the first frame written; [0, 0] (no baseline) with a warning when the frames
+        written no longer hold them.  Kept as stored when the frames did not move, or when ZERO
+        was edited after the file was read."""
+        stored = self.section.get("FORCE_PLATFORM", "ZERO")
+        if "channel_baseline" not in self.ds.coords or stored is None or isinstance(stored, _Pending):
+            return
+        attrs = self.ds["channel_baseline"].attrs
+        frames, made_from = np.ravel(attrs.get("frames", [])), np.ravel(attrs.get("zero", []))
+        zero = stored.numbers()
+        if frames.size != 2 or zero.size < 2 or not np.array_equal(zero[:2], made_from):
+            return  # ZERO edited since the baseline was read: written as it is now
+        if first <= frames[0] and frames[1] <= last:
+            positions = np.array([frames[0] - first + 1, frames[1] - first + 1], np.float64)
+            if positions[0] == max(int(zero[0]), 1):  # the same frames, as the file counted them
+                return
+        else:
+            positions = np.zeros(2)
+            warnings.warn(
+                f"FORCE_PLATFORM:ZERO: the baseline frames {frames[0]}-{frames[1]} are not among the frames written ({first}-{last}); written as [0, 0] (no baseline)",
+                C3DWarning,
+                stacklevel=user_stack_level(),
+            )
+        self.put_numbers("FORCE_PLATFORM", "ZERO", np.concatenate([positions, zero[2:]]), stored.type)
 
     def _rotations(self) -> np.ndarray | None:
         """The ROTATION section's words, and its parameters (USED, LABELS, DESCRIPTIONS, a
@@ -491,6 +531,16 @@ class _Encoder:
         for name, coord in (("ICON_IDS", "event_icon_id"), ("GENERIC_FLAGS", "event_generic_flag")):
             if coord in ds.coords:
                 self.put_numbers(group, name, np.asarray(ds[coord].values, dtype=np.float64), INT)
+
+    def _keeps_analog_rate(self, rate: float) -> bool:
+        """Whether the stored ANALOG:RATE is written back unchanged although it is not
+        ``rate`` x subsamples: it is not a whole multiple of ``rate``, so the reader lays the
+        samples out by header word 10 (written as the subsamples) and reads them back the same."""
+        stored = self.section.get("ANALOG", "RATE")
+        if stored is None or isinstance(stored, _Pending) or stored.type != FLOAT or stored.value.size != 1:
+            return False
+        ratio = float(stored.numbers()[0]) / rate
+        return bool(np.isfinite(ratio) and ratio > 0 and abs(ratio - round(ratio)) > 1e-3 * ratio)
 
     def _analog_per_frame(self) -> int:
         """Header word 10, equal to ANALOG:RATE / POINT:RATE as written (guide §9.2): the

@@ -8,21 +8,54 @@ whose ``time`` is nearest ``t``.
 
 An event argument (``start``, ``end``, ``at``) is either a time in seconds or an event label:
 ``"Foot Strike"`` with ``context="Left"`` is the first left foot strike (``occurrence`` picks a
-later one), and an ``end`` label is the first such event after ``start``.
+later one), and an ``end`` label is the first such event after ``start``.  Labels and contexts
+match whatever their case, spaces, ``_`` or ``-`` (:func:`spelling`: "foot strike" and
+"FootStrike" are "Foot Strike"); an event with a blank label whose context is a Cortex code
+(LHS, RHS, LTO, RTO) is a left / right foot strike / foot off.
+
+Rounding: a time exactly between two frames goes to the later one (half up, BTK's
+``floor(t · rate + 1.5)`` and Nexus's frame of an event), and times are taken as stored: an
+EVENT:TIMES float32 a hair below the half rounds down.
 """
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, overload
 
 import numpy as np
 import pandas as pd
 import xarray as xr
 
+from ..error import user_stack_level
 from .resample import flat_analogs, frame_origin, interpolate_dim, point_rate
 
 STRIKE, OFF = "Foot Strike", "Foot Off"
 EventRef = float | str
+
+
+# Cortex-style files leave the label blank and put the event in the context: code -> (label, side)
+CONTEXT_CODES = {"LHS": (STRIKE, "Left"), "RHS": (STRIKE, "Right"), "LTO": (OFF, "Left"), "RTO": (OFF, "Right")}
+
+
+def spelling(text: str) -> str:
+    """The form labels and contexts are matched in: case, spaces, ``_`` and ``-`` ignored.
+
+    Parameters
+    ----------
+    text
+        A label or context.
+
+    Returns
+    -------
+    str
+        ``"footstrike"`` for "Foot Strike", "foot strike", "FootStrike" and "FOOT_STRIKE".
+    """
+    return "".join(c for c in str(text).casefold() if c not in " _-")
+
+
+def _matching(values: pd.Series, wanted: str) -> pd.Series:
+    return values.map(spelling) == spelling(wanted)
 
 
 def _strings(ds: xr.Dataset, name: str, n: int) -> np.ndarray:
@@ -46,10 +79,15 @@ def events(ds: xr.Dataset) -> pd.DataFrame:
     time = np.asarray(ds["event_time"].values, dtype=np.float64) if "event_time" in ds.coords else np.zeros(n)
     frame = time_to_frame(ds, time) if n else np.zeros(0, dtype=np.int64)
     frames = np.asarray(ds["frame"].values) if "frame" in ds.coords else np.zeros(0, dtype=np.int64)
+    labels, contexts = _strings(ds, "event_label", n), _strings(ds, "event_context", n)
+    for i in range(n):  # a blank label with a Cortex code as context: the label and side it stands for
+        code = str(contexts[i]).strip().upper()
+        if not labels[i] and code in CONTEXT_CODES:
+            labels[i], contexts[i] = CONTEXT_CODES[code]
     table = pd.DataFrame(
         {
-            "label": _strings(ds, "event_label", n),
-            "context": _strings(ds, "event_context", n),
+            "label": labels,
+            "context": contexts,
             "time": time,
             "frame": frame,
             "in_data": np.isin(frame, frames),
@@ -63,9 +101,9 @@ def _event_time(ds: xr.Dataset, ref: EventRef, context: str | None, occurrence: 
     if not isinstance(ref, str):
         return float(ref)
     table = events(ds)
-    chosen = table[table["label"] == ref]
+    chosen = table[_matching(table["label"], ref)]
     if context is not None:
-        chosen = chosen[chosen["context"] == context]
+        chosen = chosen[_matching(chosen["context"], context)]
     if after is not None:
         chosen = chosen[chosen["time"] > after]
     if len(chosen) <= occurrence:
@@ -115,24 +153,25 @@ def gait_cycles(ds: xr.Dataset, *, context: str | None = None, strike: str = STR
     start time; only the given context when ``context`` is set."""
     table = events(ds)
     if context is not None:
-        table = table[table["context"] == context]
-    strikes = table[table["label"] == strike]
-    offs = table[table["label"] == off]
+        table = table[_matching(table["context"], context)]
+    table = table.assign(side=table["context"].map(spelling))
+    strikes = table[_matching(table["label"], strike)]
+    offs = table[_matching(table["label"], off)]
     columns = ["context", "cycle", "start_time", "end_time", "start_frame", "end_frame", "off_time", "stance"]
     pieces = []
-    for side, group in strikes.groupby("context", sort=False):
+    for side, group in strikes.groupby("side", sort=False):
         t = group["time"].to_numpy()
         if t.size < 2:
             continue
         start, end = t[:-1], t[1:]
-        side_off = np.sort(offs.loc[offs["context"] == side, "time"].to_numpy())
+        side_off = np.sort(offs.loc[offs["side"] == side, "time"].to_numpy())
         k = np.searchsorted(side_off, start, side="right")  # first foot off after each strike
         candidate = side_off[np.minimum(k, max(side_off.size - 1, 0))] if side_off.size else np.full(start.size, np.nan)
         off_time = np.where((k < side_off.size) & (candidate < end), candidate, np.nan)
         pieces.append(
             pd.DataFrame(
                 {
-                    "context": side,
+                    "context": group["context"].iloc[0],
                     "cycle": np.arange(start.size),
                     "start_time": start,
                     "end_time": end,
@@ -144,20 +183,48 @@ def gait_cycles(ds: xr.Dataset, *, context: str | None = None, strike: str = STR
             )
         )
     if not pieces:
+        warnings.warn(f"no gait cycle: {_found(table, strike, context)}", UserWarning, stacklevel=user_stack_level())
         return pd.DataFrame({c: pd.Series(dtype=float if "time" in c or c == "stance" else object) for c in columns})
     return pd.concat(pieces, ignore_index=True).sort_values("start_time", kind="stable").reset_index(drop=True)
 
 
+def _found(table: pd.DataFrame, strike: str, context: str | None) -> str:
+    """Why no cycle was found, with the labels and contexts the events do have."""
+    where = f" in context {context!r}" if context is not None else ""
+    return (
+        f"fewer than two {strike!r} events per context{where}; the events have labels "
+        f"{sorted(set(table['label']))} and contexts {sorted(set(table['context']))}"
+    )
+
+
 @overload
 def normalize(
-    obj: xr.Dataset, start: EventRef, end: EventRef, *, samples: int = ..., context: str | None = ...
+    obj: xr.Dataset,
+    start: EventRef,
+    end: EventRef,
+    *,
+    samples: int = ...,
+    context: str | None = ...,
+    analog: str = ...,
 ) -> xr.Dataset: ...
 @overload
 def normalize(
-    obj: xr.DataArray, start: EventRef, end: EventRef, *, samples: int = ..., context: str | None = ...
+    obj: xr.DataArray,
+    start: EventRef,
+    end: EventRef,
+    *,
+    samples: int = ...,
+    context: str | None = ...,
+    analog: str = ...,
 ) -> xr.DataArray: ...
 def normalize(
-    obj: xr.Dataset | xr.DataArray, start: EventRef, end: EventRef, *, samples: int = 101, context: str | None = None
+    obj: xr.Dataset | xr.DataArray,
+    start: EventRef,
+    end: EventRef,
+    *,
+    samples: int = 101,
+    context: str | None = None,
+    analog: str = "mean",
 ) -> xr.Dataset | xr.DataArray:
     """The data from ``start`` to ``end`` time-normalised to 0–100 % on ``samples`` points.
 
@@ -166,9 +233,25 @@ def normalize(
     ``start + (end − start) · percent / 100``; the result has a ``percent`` dimension in place of
     ``frame`` (and ``subsample``), and a ``time`` coordinate along it.  Values between a valid
     and a missing frame are NaN (:func:`c3dxr.resample.interpolate`).  Integer variables
-    (camera masks) are left out.  Event labels need a Dataset (for its events)."""
+    (camera masks) are left out.  Event labels need a Dataset (for its events).
+
+    ``analog`` says how analog data (1000 Hz EMG, say, onto 101 points) are brought to the
+    output points: ``"mean"`` (the default) averages the signal over each output step, the
+    mean of its linear interpolant over ``time ± step / 2`` (within the data), a low-pass
+    (box filter) that keeps the signal's envelope where picking samples would alias it to
+    noise; a linear signal comes out exactly.  A window holding a missing sample is NaN.
+    ``"interpolate"`` interpolates linearly at the output times, as for points.
+
+    Raises
+    ------
+    ValueError
+        ``samples`` below 2, or ``analog`` neither "mean" nor "interpolate".
+    KeyError
+        An event label with no such event."""
     if samples < 2:
         raise ValueError(f"samples must be at least 2, not {samples}")
+    if analog not in ("mean", "interpolate"):
+        raise ValueError(f"analog must be 'mean' or 'interpolate', not {analog!r}")
     ds = obj if isinstance(obj, xr.Dataset) else obj.to_dataset(name=obj.name or "value", promote_attrs=True)
     t0 = _event_time(ds, start, context, 0, None)
     t1 = _event_time(ds, end, context, 0, t0)
@@ -183,7 +266,10 @@ def normalize(
             continue
         if "subsample" in da.dims:
             flat = flat_analogs(ds, str(name))
-            values = interpolate_dim(flat, "sample", flat["sample_time"].values, new_times, "percent")
+            if analog == "mean":
+                values = window_means(flat, flat["sample_time"].values, new_times, (t1 - t0) / (samples - 1))
+            else:
+                values = interpolate_dim(flat, "sample", flat["sample_time"].values, new_times, "percent")
             values.attrs = da.attrs
         else:
             values = interpolate_dim(da, "frame", time, new_times, "percent")
@@ -199,6 +285,60 @@ def normalize(
     return result
 
 
+def window_means(flat: xr.DataArray, times: np.ndarray, centres: np.ndarray, width: float) -> xr.DataArray:
+    """Box averages of a sampled signal: the low-pass of :func:`normalize` (``analog="mean"``).
+
+    Parameters
+    ----------
+    flat
+        (sample, …) values, as :func:`c3dxr.analysis.resample.flat_analogs` gives them.
+    times
+        The samples' times, increasing.
+    centres
+        The output times.
+    width
+        The window: ``centre ± width / 2``, clipped to the data.
+
+    Returns
+    -------
+    xarray.DataArray
+        (percent, …) the mean of the linear interpolant of ``flat`` over each window (exact for
+        a linear signal); NaN where the window holds a missing sample or its centre lies
+        outside the data.
+    """
+    rest = [d for d in flat.dims if d != "sample"]
+    values = flat.transpose("sample", *rest).values.astype(np.float64)
+    t = np.asarray(times, np.float64)
+    shape = values.shape[1:]
+    values = values.reshape(len(t), int(np.prod(shape, dtype=np.int64)))
+    out = np.full((len(centres), values.shape[1]), np.nan)
+    if len(t) >= 2:
+        missing = np.isnan(values)
+        v = np.where(missing, 0.0, values)
+        step = np.diff(t)[:, None]
+        area = np.concatenate([np.zeros((1, v.shape[1])), np.cumsum((v[1:] + v[:-1]) / 2 * step, axis=0)])
+        bad = np.concatenate([[0], np.cumsum(missing.any(axis=1)[:-1] | missing.any(axis=1)[1:])])
+
+        def integral(at: np.ndarray) -> np.ndarray:
+            i = np.clip(np.searchsorted(t, at, side="right") - 1, 0, len(t) - 2)
+            dt = (at - t[i])[:, None]
+            slope = (v[i + 1] - v[i]) / (t[i + 1] - t[i])[:, None]
+            return area[i] + v[i] * dt + slope * dt**2 / 2
+
+        low = np.clip(centres - width / 2, t[0], t[-1])
+        high = np.clip(centres + width / 2, t[0], t[-1])
+        span = high - low
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = (integral(high) - integral(low)) / span[:, None]
+        i_low = np.clip(np.searchsorted(t, low, side="right") - 1, 0, len(t) - 2)
+        i_high = np.clip(np.searchsorted(t, high, side="left") - 1, 0, len(t) - 2)
+        clean = bad[i_high + 1] - bad[i_low] == 0  # no segment in the window touches a missing sample
+        inside = (centres >= t[0]) & (centres <= t[-1]) & (span > 0)
+        out = np.where((clean & inside)[:, None], mean, np.nan)
+    coords = {name: c for name, c in flat.coords.items() if "sample" not in c.dims}
+    return xr.DataArray(out.reshape(len(centres), *shape), dims=("percent", *rest), coords=coords, name=flat.name)
+
+
 def cycles(
     ds: xr.Dataset,
     *,
@@ -206,14 +346,24 @@ def cycles(
     samples: int = 101,
     strike: str = STRIKE,
     off: str = OFF,
+    analog: str = "mean",
 ) -> xr.Dataset:
     """Every gait cycle (:func:`gait_cycles`) time-normalised (:func:`normalize`) and stacked
     along a ``cycle`` dimension, with coordinates ``cycle_context``, ``cycle_start_time``,
-    ``cycle_end_time`` and ``stance`` (%).  Cycles reaching beyond the data are NaN there."""
-    table = gait_cycles(ds, context=context, strike=strike, off=off)
+    ``cycle_end_time`` and ``stance`` (%).  Cycles reaching beyond the data are NaN there.
+    ``analog`` as for :func:`normalize` (``"mean"``: averaged over each output step)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # said by the error below
+        table = gait_cycles(ds, context=context, strike=strike, off=off)
     if table.empty:
-        raise KeyError(f"no gait cycle: fewer than two {strike!r} events per context")
-    pieces = [normalize(ds, float(row.start_time), float(row.end_time), samples=samples) for row in table.itertuples()]
+        chosen = events(ds)
+        if context is not None:
+            chosen = chosen[_matching(chosen["context"], context)]
+        raise KeyError(f"no gait cycle: {_found(chosen, strike, context)}")
+    pieces = [
+        normalize(ds, float(row.start_time), float(row.end_time), samples=samples, analog=analog)
+        for row in table.itertuples()
+    ]
     stacked = xr.concat(pieces, dim="cycle", data_vars="all", coords="different", compat="equals", join="exact")
     return stacked.assign_coords(
         cycle=("cycle", np.arange(len(table))),
