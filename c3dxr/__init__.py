@@ -18,8 +18,10 @@ from . import accessor as _accessor  # noqa: F401  (registers ds.c3d)
 from .error import C3DError, C3DWarning
 
 if TYPE_CHECKING:
+    from . import opensim
     from .analysis import event, forceplate, gap, resample, table
     from .api import open_dataset, to_c3d
+    from .opensim import open_mot, open_sto, open_trc
     from .trial import open_trials
 
 try:
@@ -38,6 +40,11 @@ _LAZY = {
     "gap": ("c3dxr.analysis.gap", None),
     "resample": ("c3dxr.analysis.resample", None),
     "table": ("c3dxr.analysis.table", None),
+    # OpenSim's text formats (c3dxr.opensim)
+    "opensim": ("c3dxr.opensim", None),
+    "open_trc": ("c3dxr.opensim.trc", "open_trc"),
+    "open_mot": ("c3dxr.opensim.sto", "open_sto"),
+    "open_sto": ("c3dxr.opensim.sto", "open_sto"),
 }
 
 
@@ -65,7 +72,11 @@ __all__ = [
     "forceplate",
     "gap",
     "open_dataset",
+    "open_mot",
+    "open_sto",
+    "open_trc",
     "open_trials",
+    "opensim",
     "resample",
     "table",
     "to_c3d",

@@ -11,6 +11,7 @@ import numpy as np
 import xarray as xr
 
 from ._model.attributes import LAYOUT_ATTR, unique_labels
+from .analysis.forceplate import DEFAULT_THRESHOLD
 from .error import C3DError, ErrorPolicy
 
 
@@ -20,7 +21,8 @@ class C3DAccessor:
     (``analogs_at_point_rate``, ``points_at_analog_rate``, ``flat_analogs``), tables
     (``to_dataframe``), events and cycles (``events``, ``between``, ``around``, ``gait_cycles``,
     ``normalize``, ``cycles``), gaps (``gaps``, ``valid_fraction``), force platforms
-    (``platforms``), plots (``plot``, ``plot_cycles``, ``plot_forces``) and the 3D viewer (``view``)."""
+    (``platforms``), plots (``plot``, ``plot_cycles``, ``plot_forces``), the 3D viewer (``view``)
+    and OpenSim files (``to_trc``, ``to_mot`` / ``to_sto``)."""
 
     def __init__(self, ds: xr.Dataset) -> None:
         self._ds = ds
@@ -543,6 +545,56 @@ class C3DAccessor:
         from .analysis.emg import normalize
 
         return normalize(self._ds, channels, reference=reference, scale=scale)
+
+    # -- OpenSim (c3dxr.opensim) ----------------------------------------------------------
+
+    def to_trc(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        rotation: str | Any,
+        units: str = "m",
+        points: Sequence[str] | None = None,
+        gaps: str = "blank",
+        overwrite: bool = False,
+    ) -> None:
+        """Write the markers as an OpenSim TRC file: see :func:`c3dxr.opensim.to_trc`
+        (``rotation`` "z-up", "z-up-y-forward", "y-up" or a matrix is required)."""
+        from .opensim.trc import to_trc
+
+        to_trc(self._ds, path, rotation=rotation, units=units, points=points, gaps=gaps, overwrite=overwrite)
+
+    def to_mot(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        rotation: str | Any,
+        units: str = "m",
+        rate: float | None = None,
+        feet: Mapping[int, str] | None = None,
+        threshold: float = DEFAULT_THRESHOLD,
+        baseline: bool = True,
+        errors: ErrorPolicy = "warn",
+        overwrite: bool = False,
+    ) -> None:
+        """Write the force plates' ground reaction forces as a MOT file for OpenSim's
+        ExternalLoads: see :func:`c3dxr.opensim.to_mot` (``rotation`` is required)."""
+        from .opensim.sto import to_mot
+
+        to_mot(
+            self._ds,
+            path,
+            rotation=rotation,
+            units=units,
+            rate=rate,
+            feet=feet,
+            threshold=threshold,
+            baseline=baseline,
+            errors=errors,
+            overwrite=overwrite,
+        )
+
+    to_sto = to_mot
 
     def _layout(self) -> list[dict[str, Any]]:
         raw = self._ds.attrs.get(LAYOUT_ATTR)

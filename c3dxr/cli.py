@@ -31,8 +31,10 @@ from .analysis.resample import analog_rate, point_rate
 from .analysis.table import to_dataframe
 from .api import open_dataset, to_c3d, to_netcdf
 from .error import C3DError, C3DWarning
+from .opensim.transform import METRES, ROTATIONS
 
-FORMATS = ("nc", "zarr", "csv", "parquet", "c3d")
+OPENSIM_FORMATS = ("trc", "mot", "sto")  # written by c3dxr.opensim (see the OpenSim block below)
+FORMATS = ("nc", "zarr", "csv", "parquet", "c3d", *OPENSIM_FORMATS)
 LARGE_FILE = 64 << 20  # bytes from which a single conversion reports its progress
 REQUIRES = {"zarr": "zarr", "parquet": "pyarrow"}  # optional packages a format needs
 SHOWN_LABELS = 8  # labels listed by `info` before "…"
@@ -318,7 +320,7 @@ def _tables(ds: xr.Dataset, target: Path, fmt: str) -> None:
 
 def convert(source: Path, target: Path, fmt: str, args: argparse.Namespace) -> None:
     """Convert one file; the repairs made while reading it go to stderr."""
-    ds, repairs = _open(source, load=fmt != "c3d")
+    ds, repairs = _open_trc(source, args) if _is_trc(source) else _open(source, load=fmt != "c3d")
     existing = [p for p in _written(target, fmt, ds) if p.exists()]
     if existing and not args.overwrite:
         raise CLIError(f"{existing[0]}: exists; use --overwrite to replace it")
@@ -328,6 +330,8 @@ def convert(source: Path, target: Path, fmt: str, args: argparse.Namespace) -> N
         _netcdf(ds, target)
     elif fmt == "zarr":
         ds.to_zarr(target, mode="w", zarr_format=2)  # v3 has no fixed-length strings yet
+    elif fmt in OPENSIM_FORMATS:
+        _write_opensim(ds, target, fmt, args)
     else:
         _tables(ds, target, fmt)
     _report_repairs(repairs)
@@ -337,6 +341,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
     jobs = _outputs(args.files, args.output, args.format)
     if (args.processor or args.storage) and jobs[0][2] != "c3d":
         raise CLIError("--processor and --storage apply to C3D output only", status=2)
+    _check_opensim_options(args, jobs[0][2])
     if jobs[0][2] in REQUIRES:
         _require(REQUIRES[jobs[0][2]], jobs[0][2])
     if len(jobs) > 1:
@@ -351,6 +356,75 @@ def cmd_convert(args: argparse.Namespace) -> int:
         if size >= LARGE_FILE:
             _say(f"[{i}/{len(jobs)}] done in {time.perf_counter() - started:.1f} s")
     return status
+
+
+# -- convert: OpenSim (TRC in; TRC, MOT/STO out) ----------------------------------------------
+
+
+def _is_trc(path: Path) -> bool:
+    return path.suffix.lower() == ".trc"
+
+
+def _open_trc(path: Path, args: argparse.Namespace) -> tuple[xr.Dataset, list[str]]:
+    """A TRC file's Dataset: --rotation undone, --units applied (else the file's axes and units)."""
+    from .opensim.trc import open_trc
+
+    if not path.is_file():
+        raise CLIError(f"{path}: no such file" if not path.exists() else f"{path}: not a file")
+    with _repairs() as repairs:
+        ds = open_trc(path, rotation=args.rotation, units=args.units, errors="warn")
+    return ds, repairs
+
+
+def _feet(text: str | None) -> dict[int, str] | None:
+    """--feet "1=r,2=l" as {1: "r", 2: "l"}."""
+    if text is None:
+        return None
+    feet = {}
+    for item in text.split(","):
+        plate, _, side = item.partition("=")
+        if not plate.strip().isdigit() or not side.strip():
+            raise CLIError(f"--feet takes PLATE=PREFIX pairs such as 1=r,2=l, not {text!r}", status=2)
+        feet[int(plate)] = side.strip()
+    return feet
+
+
+def _check_opensim_options(args: argparse.Namespace, fmt: str) -> None:
+    if fmt in OPENSIM_FORMATS and args.rotation is None:
+        raise CLIError(
+            f"writing {fmt} needs --rotation ({', '.join(ROTATIONS)}): the lab's axes are not guessed", status=2
+        )
+    if (args.rate is not None or args.feet is not None) and fmt not in ("mot", "sto"):
+        raise CLIError("--rate and --feet apply to MOT/STO output only", status=2)
+
+
+def _write_opensim(ds: xr.Dataset, target: Path, fmt: str, args: argparse.Namespace) -> None:
+    from .opensim.sto import to_mot
+    from .opensim.trc import to_trc
+
+    units = args.units or "m"
+    if fmt == "trc":
+        to_trc(ds, target, rotation=args.rotation, units=units, overwrite=args.overwrite)
+    else:
+        feet = _feet(args.feet)
+        to_mot(ds, target, rotation=args.rotation, units=units, rate=args.rate, feet=feet, overwrite=args.overwrite)
+
+
+def _opensim_options(conv: argparse.ArgumentParser) -> None:
+    conv.add_argument(
+        "--rotation",
+        choices=tuple(ROTATIONS),
+        help="TRC/MOT output: the lab -> OpenSim rotation (required); TRC input: the one to undo",
+    )
+    conv.add_argument(
+        "--units", choices=tuple(METRES), help="TRC/MOT output: length unit (default m); TRC input: convert to it"
+    )
+    conv.add_argument(
+        "--rate", type=float, metavar="HZ", help="MOT output: resample the forces to HZ (default: the analog rate)"
+    )
+    conv.add_argument(
+        "--feet", metavar="P=S,…", help="MOT output: columns per foot, e.g. 1=r,2=l (default: per plate 1_, 2_ …)"
+    )
 
 
 # -- validate ---------------------------------------------------------------------------------
@@ -455,8 +529,8 @@ def parser() -> argparse.ArgumentParser:
 
     conv = sub.add_parser(
         "convert",
-        help="convert to netCDF, zarr, CSV, parquet or C3D",
-        description="Convert C3D files.  OUT is the output file for one input, a folder for several "
+        help="convert to netCDF, zarr, CSV, parquet, C3D, OpenSim TRC or MOT",
+        description="Convert C3D (or TRC) files.  OUT is the output file for one input, a folder for several "
         "(each input's stem + the extension of --format).  CSV writes the points to OUT and the "
         "analogs to OUT_analogs.csv.",
     )
@@ -466,6 +540,7 @@ def parser() -> argparse.ArgumentParser:
     conv.add_argument("--processor", choices=("intel", "dec", "mips"), help="C3D output: processor type")
     conv.add_argument("--storage", choices=("float", "integer"), help="C3D output: storage of the data")
     conv.add_argument("--overwrite", action="store_true", help="replace existing outputs")
+    _opensim_options(conv)
     conv.set_defaults(run=cmd_convert)
 
     val = sub.add_parser("validate", help="list quirks and problems", description="Check C3D files.")

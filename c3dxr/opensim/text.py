@@ -1,0 +1,105 @@
+"""Text handling shared by the TRC and MOT/STO modules: reading a file's lines, turning table
+cells into numbers with errors that name the line, formatting numbers, and writing a file
+safely (surface layer: numpy and c3dxr's errors only)."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..error import C3DError
+
+#: Significant digits that give back a float32 exactly (a float64 is written in its shortest
+#: round-trip form instead).
+FLOAT32_DIGITS = 9
+
+
+def read_lines(path: str | os.PathLike[str]) -> list[str]:
+    """The file's lines without their line ends (UTF-8, else Latin-1).
+
+    Raises
+    ------
+    FileNotFoundError
+        When there is no such file.
+    """
+    raw = Path(path).read_bytes()
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        text = raw.decode("latin-1")
+    return text.splitlines()
+
+
+def numbers(
+    cells: list[list[str]], line_numbers: list[int], labels: list[str], path: str | os.PathLike[str]
+) -> np.ndarray:
+    """Rows of equal length of text cells as float64; an empty cell or ``nan`` is NaN.
+
+    Parameters
+    ----------
+    cells
+        The rows, each a list of ``len(labels)`` cells.
+    line_numbers
+        The 1-based line of each row, for the error message.
+    labels
+        What each column holds, for the error message.
+    path
+        The file, for the error message.
+
+    Raises
+    ------
+    C3DError
+        For a cell that is not a number, naming its line and column.
+    """
+    table = np.array(cells, dtype=object).reshape(len(cells), len(labels))
+    table[table == ""] = "nan"
+    try:
+        return table.astype(str).astype(np.float64)
+    except ValueError:  # find the cell, or convert cell by cell what numpy's parser refused
+        out = np.empty(table.shape, dtype=np.float64)
+        for i, (row, line) in enumerate(zip(table, line_numbers, strict=True)):
+            for j, (cell, label) in enumerate(zip(row, labels, strict=True)):
+                try:
+                    out[i, j] = float(cell)
+                except ValueError:
+                    raise C3DError(f"{path}: line {line}: {cell!r} in column {label} is not a number") from None
+        return out
+
+
+def formatted(values: np.ndarray, *, float32: bool, missing: str) -> np.ndarray:
+    """Numbers as text of the same shape: ``%.9g`` for values that came from float32 (enough to
+    give the float32 back), else Python's shortest round-trip form; NaN as ``missing``."""
+    values = np.asarray(values, dtype=np.float64)
+    if float32:
+        text = np.char.mod(f"%.{FLOAT32_DIGITS}g", values)
+    else:
+        text = np.array([repr(v) for v in values.ravel().tolist()], dtype=object).reshape(values.shape)
+    text = np.asarray(text, dtype=object)
+    text[np.isnan(values)] = missing
+    return text
+
+
+def write_text(path: str | os.PathLike[str], lines: list[str], *, overwrite: bool) -> None:
+    """Write the lines (each ended by a newline) to a temporary file beside ``path`` and rename
+    it over ``path``, so a failure leaves ``path`` as it was.
+
+    Raises
+    ------
+    FileExistsError
+        When ``path`` exists and ``overwrite`` is false.
+    """
+    target = Path(path)
+    if target.exists() and not overwrite:
+        raise FileExistsError(f"{target}: exists; pass overwrite=True to replace it")
+    fd, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+            f.write("\n".join(lines))
+            f.write("\n")
+        os.replace(temporary, target)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
