@@ -33,7 +33,7 @@ import xarray as xr
 from ..analysis.forceplate import DEFAULT_THRESHOLD, forces
 from ..analysis.resample import analog_rate, interpolate
 from ..error import C3DError, ErrorPolicy
-from .text import formatted, numbers, read_lines, write_text
+from .text import formatted_rows, numbers, read_lines, write_text
 from .transform import METRES, lab_to_opensim, length_scale, rotation_matrix
 
 FORCE, POINT, TORQUE = "ground_force_v", "ground_force_p", "ground_torque_"
@@ -240,13 +240,12 @@ def to_sto(
     values = np.column_stack(
         [np.asarray(table["time"].values, np.float64)] + [np.asarray(table[k].values, np.float64) for k in labels]
     )
-    cells = formatted(values, float32=False, missing="nan")
     counts = {"version": "1", "nRows": str(values.shape[0]), "nColumns": str(values.shape[1])}
     lines = [name or str(table.attrs.get("name") or Path(path).name)]
     lines += [f"{k}={v}" for k, v in counts.items()]
     lines += [f"{k}={v}" for k, v in meta.items() if k not in WRITTEN_KEYS and "\n" not in v and "=" not in k]
     lines += ["endheader", "\t".join(["time", *labels])]
-    lines += ["\t".join(row) for row in cells.tolist()]
+    lines += formatted_rows(values, float32=False, missing="nan")
     write_text(path, lines, overwrite=overwrite)
 
 

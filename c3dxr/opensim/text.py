@@ -12,8 +12,7 @@ import numpy as np
 
 from ..error import C3DError
 
-#: Significant digits that give back a float32 exactly (a float64 is written in its shortest
-#: round-trip form instead).
+#: Significant digits that give back a float32 exactly (a float64 gets 17).
 FLOAT32_DIGITS = 9
 
 
@@ -69,17 +68,17 @@ def numbers(
         return out
 
 
-def formatted(values: np.ndarray, *, float32: bool, missing: str) -> np.ndarray:
-    """Numbers as text of the same shape: ``%.9g`` for values that came from float32 (enough to
-    give the float32 back), else Python's shortest round-trip form; NaN as ``missing``."""
-    values = np.asarray(values, dtype=np.float64)
-    if float32:
-        text = np.char.mod(f"%.{FLOAT32_DIGITS}g", values)
-    else:
-        text = np.array([repr(v) for v in values.ravel().tolist()], dtype=object).reshape(values.shape)
-    text = np.asarray(text, dtype=object)
-    text[np.isnan(values)] = missing
-    return text
+def formatted_rows(values: np.ndarray, *, float32: bool, missing: str) -> list[str]:
+    """Each row of a 2-D array as tab-separated numbers: ``%.9g`` for values that came from
+    float32 (enough to give the float32 back), else ``%.17g`` (the float64 itself); NaN as
+    ``missing``."""
+    values = np.asarray(values, dtype=np.float64) + 0.0  # -0.0 becomes 0.0
+    if values.ndim != 2:
+        raise ValueError(f"rows of numbers need a 2-D array, not {values.ndim}-D")
+    digits = FLOAT32_DIGITS if float32 else 17
+    template = "\t".join([f"%.{digits}g"] * values.shape[1])
+    rows = [template % tuple(row) for row in values.tolist()]
+    return [row.replace("nan", missing) for row in rows] if missing != "nan" else rows
 
 
 def write_text(path: str | os.PathLike[str], lines: list[str], *, overwrite: bool) -> None:

@@ -24,7 +24,7 @@ import xarray as xr
 
 from ..analysis.resample import point_rate
 from ..error import C3DError, ErrorPolicy, check_policy, report
-from .text import formatted, numbers, read_lines, write_text
+from .text import formatted_rows, numbers, read_lines, write_text
 from .transform import METRES, lab_to_opensim, length_scale, opensim_to_lab, rotation_matrix
 
 HEADER_KEYS = (
@@ -125,7 +125,7 @@ def to_trc(
     time = np.asarray(ds["time"].values, dtype=np.float64) if "time" in ds.coords else (frames - frames[:1]) / rate
     n_frames, n_markers = da.sizes["frame"], len(labels)
     values = lab_to_opensim(da.transpose("frame", "point", "axis").values, matrix, scale).reshape(n_frames, -1)
-    cells = formatted(values, float32=da.dtype.itemsize <= 4, missing=GAP_CELLS[gaps])
+    rows = formatted_rows(values, float32=da.dtype.itemsize <= 4, missing=GAP_CELLS[gaps])
     first = int(frames[0]) if n_frames else 1
     header = [rate, rate, n_frames, n_markers, units, rate, first, n_frames]
     lines = [
@@ -136,8 +136,7 @@ def to_trc(
         "\t".join(["", "", *(f"X{i}\tY{i}\tZ{i}" for i in range(1, n_markers + 1))]) + "\t",
         "",
     ]
-    for frame, t, row in zip(frames.tolist(), time.tolist(), cells.tolist(), strict=True):
-        lines.append("\t".join([str(frame), repr(t), *row]) + "\t")
+    lines += [f"{frame}\t{t!r}\t{row}\t" for frame, t, row in zip(frames.tolist(), time.tolist(), rows, strict=True)]
     write_text(path, lines, overwrite=overwrite)
 
 
