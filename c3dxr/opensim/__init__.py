@@ -5,8 +5,8 @@ c3dxr's public API (the analysis modules, the errors), never ``c3dxr._records`` 
 ``c3dxr._model``.  :mod:`~c3dxr.opensim.trc` writes and reads TRC files,
 :mod:`~c3dxr.opensim.sto` MOT/STO tables (ground reaction forces for ExternalLoads, and any
 OpenSim table read back), :mod:`~c3dxr.opensim.transform` holds the lab -> OpenSim rotation
-and unit change both use, and :mod:`~c3dxr.opensim.text` the line handling and safe writing
-they share.  The conventions are in docs/opensim.md.
+and unit change both use, :mod:`~c3dxr.opensim.text` the line handling and safe writing
+they share, and :mod:`~c3dxr.opensim.backend` the xarray engines ``trc`` and ``sto``.  The conventions are in docs/opensim.md.
 """
 
 from __future__ import annotations

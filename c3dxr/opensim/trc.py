@@ -236,8 +236,8 @@ def open_trc(
     Returns
     -------
     xarray.Dataset
-        ``points`` (frame, point, axis) float64 with NaN for gaps, ``residuals`` (0, NaN for
-        gaps), ``camera_masks`` (0) and an empty ``analogs``; ``frame`` from the Frame# column,
+        ``points`` (frame, point, axis) float64 with NaN for gaps (a point with any empty
+        coordinate is missing as a whole, as in C3D), ``residuals`` (0, NaN for gaps), ``camera_masks`` (0) and an empty ``analogs``; ``frame`` from the Frame# column,
         ``time`` from the Time column; POINT:RATE and POINT:UNITS attributes.
 
     Raises

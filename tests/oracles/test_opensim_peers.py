@@ -67,7 +67,7 @@ def test_opensim_reads_every_trc(row, tmp_path):
     # %.9g keeps a float32 to its precision: 9 significant digits, relative 5e-9
     np.testing.assert_allclose(got, expected, rtol=1e-8, atol=0, equal_nan=True)
     assert table.getTableMetaDataAsString("Units") == "m"
-    assert float(table.getTableMetaDataAsString("DataRate")) == pytest.approx(float(ds.attrs["POINT:RATE"]))
+    assert float(table.getTableMetaDataAsString("DataRate")) == pytest.approx(c3dxr.resample.point_rate(ds))
 
 
 def _plates(ds):
@@ -230,7 +230,7 @@ def test_open_trc_reads_what_kineticstoolkit_writes(row, tmp_path):
     ktk.kinematics.write_trc_file(markers, str(path))
     with pytest.warns(c3dxr.C3DWarning, match="DataRate"):
         back = c3dxr.open_trc(path)
-    assert back.attrs["POINT:RATE"] == pytest.approx(float(ds.attrs["POINT:RATE"]), rel=1e-3)
+    assert back.attrs["POINT:RATE"] == pytest.approx(c3dxr.resample.point_rate(ds), rel=1e-3)
     labels = list(markers.data)
     got = back.points.values
     expected = np.stack([markers.data[k][:, :3] for k in labels], axis=1)

@@ -321,3 +321,28 @@ def test_convert_to_and_from_opensim(tmp_path, capsys):
         )
         == 2
     )
+
+
+# -- the xarray engines -----------------------------------------------------------------------
+
+
+def test_xarray_engines(tmp_path):
+    (tmp_path / "x.trc").write_text(TRC)
+    (tmp_path / "y.txt").write_text(TRC)  # found by its first word, whatever the suffix
+    (tmp_path / "s.sto").write_text(STO)
+    xr.testing.assert_identical(xr.open_dataset(tmp_path / "x.trc"), c3dxr.open_trc(tmp_path / "x.trc"))
+    xr.testing.assert_identical(xr.open_dataset(tmp_path / "y.txt", engine="trc"), c3dxr.open_trc(tmp_path / "y.txt"))
+    assert "trc" in xr.backends.list_engines()
+    assert xr.backends.list_engines()["trc"].guess_can_open(tmp_path / "y.txt")
+    xr.testing.assert_identical(xr.open_dataset(tmp_path / "s.sto"), c3dxr.open_sto(tmp_path / "s.sto"))
+    dropped = xr.open_dataset(tmp_path / "s.sto", drop_variables=["a"])
+    assert list(dropped.data_vars) == ["b"]
+
+
+def test_trc_frames_that_skip_are_a_quirk(tmp_path):
+    (tmp_path / "f.trc").write_text(TRC.replace("2\t0.01\t1", "5\t0.01\t1"))
+    with pytest.warns(c3dxr.C3DWarning, match="renumbered"):
+        ds = c3dxr.open_trc(tmp_path / "f.trc")
+    assert list(ds.frame.values) == [1, 2]
+    with pytest.raises(c3dxr.C3DError, match="Frame#"):
+        c3dxr.open_trc(tmp_path / "f.trc", errors="raise")
