@@ -66,7 +66,9 @@ def _chosen(ds: xr.Dataset, points: Sequence[str] | None) -> xr.DataArray:
             raise C3DError(f"no point(s) {missing} in the Dataset")
         return da.sel(point=list(points))
     if "point_type" in da.coords:
-        return da.isel(point=np.flatnonzero(da["point_type"].values == "marker"))
+        da = da.isel(point=np.flatnonzero(da["point_type"].values == "marker"))
+        if da.sizes["point"] == 0 and ds.sizes["point"]:
+            raise C3DError("no point has point_type 'marker'; name the points to write with points=[...]")
     return da
 
 
@@ -106,8 +108,8 @@ def to_trc(
     Raises
     ------
     C3DError
-        For a Dataset without points, an unknown unit or rotation, a label with a tab or a
-        line break.
+        For a Dataset without points (or whose points are all model outputs, unless named),
+        an unknown unit or rotation, a label with a tab or a line break.
     FileExistsError
         When ``path`` exists and ``overwrite`` is false.
     """

@@ -81,6 +81,8 @@ def test_trc_options(tmp_path):
         ds.c3d.to_trc(tmp_path / "b.trc", rotation="z-up")
     with pytest.raises(c3dxr.C3DError, match="no point"):
         ds.c3d.to_trc(tmp_path / "c.trc", rotation="z-up", points=["nope"])
+    with pytest.raises(c3dxr.C3DError, match="point_type 'marker'"):
+        ds.isel(point=[2]).c3d.to_trc(tmp_path / "e.trc", rotation="z-up")
     with pytest.raises(c3dxr.C3DError, match="length unit"):
         ds.assign(points=ds.points.assign_attrs(units="deg")).c3d.to_trc(tmp_path / "d.trc", rotation="z-up")
 
@@ -186,23 +188,30 @@ def test_trc_rate_disagreeing_with_time_is_a_quirk(tmp_path):
 # -- MOT / STO --------------------------------------------------------------------------------
 
 
-def plate_trial(fz: np.ndarray) -> xr.Dataset:
-    """One type-2 plate whose axes are the lab's (corners (600,400), (0,400), (0,0), (600,0)
-    mm: x = c1 - c2 = +x, z = x cross (c1 - c4) = +z), at 100 Hz with 2 subsamples, only Fz."""
-    n = fz.shape[0]
-    analogs = np.zeros((n, 2, 6), np.float32)
-    analogs[:, :, 2] = fz
+def plate_trial(*fz: np.ndarray) -> xr.Dataset:
+    """Type-2 plates whose axes are the lab's (plate 1's corners (600,400), (0,400), (0,0),
+    (600,0) mm: x = c1 - c2 = +x, z = x cross (c1 - c4) = +z; plate 2 the same 1000 mm further
+    along x), at 100 Hz with 2 subsamples, only Fz (one (frame, subsample) array per plate)."""
+    n, k = fz[0].shape[0], len(fz)
+    analogs = np.zeros((n, 2, 6 * k), np.float32)
+    corners = np.array([600, 400, 0, 0, 400, 0, 0, 0, 0, 600, 0, 0], np.float32)
+    for i, f in enumerate(fz):
+        analogs[:, :, 6 * i + 2] = f
     return xr.Dataset(
         {"analogs": (("frame", "subsample", "channel"), analogs)},
-        coords={"frame": np.arange(1, n + 1), "time": ("frame", np.arange(n) / 100.0), "channel": list("ABCDEF")},
+        coords={
+            "frame": np.arange(1, n + 1),
+            "time": ("frame", np.arange(n) / 100.0),
+            "channel": [f"{c}{i}" for i in range(1, k + 1) for c in "ABCDEF"],
+        },
         attrs={
             "POINT:RATE": 100.0,
             "POINT:UNITS": "mm",
-            "FORCE_PLATFORM:USED": np.int16(1),
-            "FORCE_PLATFORM:TYPE": np.array([2], np.int16),
-            "FORCE_PLATFORM:CORNERS": np.array([600, 400, 0, 0, 400, 0, 0, 0, 0, 600, 0, 0], np.float32),
-            "FORCE_PLATFORM:ORIGIN": np.array([0, 0, -40], np.float32),
-            "FORCE_PLATFORM:CHANNEL": np.arange(1, 7, dtype=np.int16),
+            "FORCE_PLATFORM:USED": np.int16(k),
+            "FORCE_PLATFORM:TYPE": np.full(k, 2, np.int16),
+            "FORCE_PLATFORM:CORNERS": np.concatenate([corners + np.tile([1000 * i, 0, 0], 4) for i in range(k)]),
+            "FORCE_PLATFORM:ORIGIN": np.tile(np.array([0, 0, -40], np.float32), k),
+            "FORCE_PLATFORM:CHANNEL": np.arange(1, 6 * k + 1, dtype=np.int16),
         },
     )
 
@@ -232,17 +241,34 @@ def test_grf_columns(tmp_path):
 
 
 def test_grf_per_foot_and_resampled(tmp_path):
-    ds = plate_trial(np.full((4, 2), 500.0))
-    table = c3dxr.opensim.grf_table(ds, rotation="z-up", feet={1: "r"}, rate=100.0, units="mm")
+    fz = np.array([[500.0, 600.0], [700.0, 800.0], [900.0, 1000.0], [1100.0, 1200.0]])  # samples at 0, 5, 10 … ms
+    ds = plate_trial(fz)
+    table = c3dxr.opensim.grf_table(ds, rotation="z-up", feet={1: "r"}, rate=100.0, units="mm", baseline=False)
     assert list(table.data_vars)[:3] == ["r_ground_force_vx", "r_ground_force_vy", "r_ground_force_vz"]
     np.testing.assert_allclose(table.time.values, [0, 0.01, 0.02, 0.03])  # 0 .. 0.035 s at 100 Hz
+    np.testing.assert_allclose(table["r_ground_force_vy"].values, fz[:, 0])  # the samples at the frame times
     np.testing.assert_allclose(table["r_ground_force_px"].values, 300.0)  # mm now
+    at_400 = c3dxr.opensim.grf_table(ds, rotation="z-up", rate=400.0, baseline=False)
+    # 0, 2.5, 5, 7.5 … ms: every other sample halfway between two, linearly
+    np.testing.assert_allclose(at_400["1_ground_force_vy"].values[:4], [500, 550, 600, 650])
     assert table["r_ground_torque_y"].attrs["units"] == "Nmm"
     with pytest.raises(c3dxr.C3DError, match="plates"):
         c3dxr.opensim.grf_table(ds, rotation="z-up", feet={2: "l"})
     with pytest.raises(c3dxr.C3DError, match="no supported force plate"):
         c3dxr.opensim.grf_table(ds.assign_attrs({"FORCE_PLATFORM:USED": np.int16(0)}), rotation="z-up")
     assert C3DAccessor.to_sto is C3DAccessor.to_mot  # one writer, both names
+
+
+def test_one_foot_over_two_plates():
+    first, second = np.zeros((4, 2)), np.zeros((4, 2))
+    first[:2], second[2:] = 700.0, 900.0  # the foot is on plate 1, then on plate 2
+    table = c3dxr.opensim.grf_table(plate_trial(first, second), rotation="z-up", feet={1: "r", 2: "r"}, baseline=False)
+    np.testing.assert_allclose(table["r_ground_force_vy"].values, [700] * 4 + [900] * 4)
+    # the centre of plate 1 is x = 300 mm, of plate 2 x = 1300 mm
+    np.testing.assert_allclose(table["r_ground_force_px"].values, [0.3] * 4 + [1.3] * 4)
+    second[1] = 900.0  # now both at once in frame 2
+    with pytest.raises(c3dxr.C3DError, match=r"plates \[1, 2\] of foot 'r' are loaded together at 0.0100 s"):
+        c3dxr.opensim.grf_table(plate_trial(first, second), rotation="z-up", feet={1: "r", 2: "r"}, baseline=False)
 
 
 def test_sto_round_trip_and_classic_layout(tmp_path):
