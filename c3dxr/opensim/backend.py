@@ -33,23 +33,26 @@ def _dropped(ds: Any, drop_variables: Iterable[str] | None) -> Any:
 
 
 class TRCBackendEntrypoint(BackendEntrypoint):
-    """xarray engine ``"trc"`` for TRC marker files: a Dataset of the C3D shape in the file's
-    axes and units (:func:`c3dxr.open_trc` also undoes a rotation and converts units)."""
+    """xarray engine ``"trc"`` for TRC marker files: a Dataset of the C3D shape, with the
+    keywords of :func:`c3dxr.open_trc` (``rotation`` to undo, ``units``, ``errors``)."""
 
     description = "Open TRC marker files (OpenSim, markerless pipelines) as C3D-shaped Datasets"
     url = "https://github.com/c3dxr/c3dxr"
-    open_dataset_parameters = ("filename_or_obj", "drop_variables", "errors")
+    open_dataset_parameters = ("filename_or_obj", "drop_variables", "rotation", "units", "errors")
 
     def open_dataset(  # type: ignore[override]
         self,
         filename_or_obj: Any,
         *,
         drop_variables: Iterable[str] | None = None,
+        rotation: str | Any | None = None,
+        units: str | None = None,
         errors: ErrorPolicy = "warn",
     ) -> Any:
         from .trc import open_trc
 
-        return _dropped(open_trc(_path(filename_or_obj, "trc"), errors=errors), drop_variables)
+        ds = open_trc(_path(filename_or_obj, "trc"), rotation=rotation, units=units, errors=errors)
+        return _dropped(ds, drop_variables)
 
     def guess_can_open(self, filename_or_obj: Any) -> bool:
         if not isinstance(filename_or_obj, (str, os.PathLike)):

@@ -239,7 +239,8 @@ def open_trc(
     -------
     xarray.Dataset
         ``points`` (frame, point, axis) float64 with NaN for gaps (a point with any empty
-        coordinate is missing as a whole, as in C3D), ``residuals`` (0, NaN for gaps), ``camera_masks`` (0) and an empty ``analogs``; ``frame`` from the Frame# column,
+        coordinate is missing as a whole, as in C3D), ``residuals`` (0, NaN for gaps),
+        ``camera_masks`` (0) and an empty ``analogs``; ``frame`` from the Frame# column,
         ``time`` from the Time column; POINT:RATE and POINT:UNITS attributes.
 
     Raises
@@ -272,6 +273,10 @@ def open_trc(
     points = table[:, 2:].reshape(n_frames, n_markers, 3)
     file_units = header["Units"].strip()
     target = file_units if units is None else units
+    if units is not None and file_units not in METRES:
+        raise C3DError(
+            f"{path}: line 3: Units {file_units!r} is not one of {', '.join(METRES)}: cannot convert to {units}"
+        )
     if rotation is not None or units is not None:
         points = opensim_to_lab(
             points,

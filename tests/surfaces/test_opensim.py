@@ -149,6 +149,10 @@ def test_open_trc_reads_the_table(tmp_path):
     assert ds.sizes["channel"] == 0 and ds.analogs.dims == ("frame", "subsample", "channel")
     m = c3dxr.open_trc(tmp_path / "x.trc", units="m")
     np.testing.assert_allclose(m.points.values[0, 1], [0.004, 0.005, 0.006])
+    (tmp_path / "u.trc").write_text(TRC.replace("\tmm\t", "\tfeet\t"))
+    assert c3dxr.open_trc(tmp_path / "u.trc").attrs["POINT:UNITS"] == "feet"  # kept as the file says
+    with pytest.raises(c3dxr.C3DError, match="line 3: Units 'feet'"):
+        c3dxr.open_trc(tmp_path / "u.trc", units="m")
 
 
 @pytest.mark.parametrize(
@@ -358,6 +362,8 @@ def test_xarray_engines(tmp_path):
     (tmp_path / "s.sto").write_text(STO)
     xr.testing.assert_identical(xr.open_dataset(tmp_path / "x.trc"), c3dxr.open_trc(tmp_path / "x.trc"))
     xr.testing.assert_identical(xr.open_dataset(tmp_path / "y.txt", engine="trc"), c3dxr.open_trc(tmp_path / "y.txt"))
+    lab = xr.open_dataset(tmp_path / "x.trc", engine="trc", rotation="z-up", units="m")
+    xr.testing.assert_identical(lab, c3dxr.open_trc(tmp_path / "x.trc", rotation="z-up", units="m"))
     assert "trc" in xr.backends.list_engines()
     assert xr.backends.list_engines()["trc"].guess_can_open(tmp_path / "y.txt")
     xr.testing.assert_identical(xr.open_dataset(tmp_path / "s.sto"), c3dxr.open_sto(tmp_path / "s.sto"))
