@@ -270,8 +270,10 @@ def _header(lines: list[str], path: str | os.PathLike[str]) -> tuple[int, dict[s
     return end, attrs, where
 
 
-def _split(line: str, tabs: bool) -> list[str]:
-    cells = [c.strip() for c in line.split("\t")] if tabs else line.split()
+def _split(line: str) -> list[str]:
+    """A line's cells: tab-separated (empty cells kept, but not after the last) when it has a
+    tab, else separated by white space (OpenSim 3 wrote both)."""
+    cells = [c.strip() for c in line.split("\t")] if "\t" in line else line.split()
     while cells and not cells[-1]:
         cells.pop()
     return cells
@@ -317,8 +319,7 @@ def open_sto(path: str | os.PathLike[str]) -> xr.Dataset:
     if not body:
         raise C3DError(f"{path}: no column labels after endheader (line {end + 1})")
     label_line, text = body[0]
-    tabs = "\t" in text
-    labels = _split(text, tabs)
+    labels = _split(text)
     if labels[0].lower() != "time":
         raise C3DError(f"{path}: line {label_line}: the first column is {labels[0]!r}; OpenSim tables start with time")
     twice = sorted({label for label in labels if labels.count(label) > 1})
@@ -326,7 +327,7 @@ def open_sto(path: str | os.PathLike[str]) -> xr.Dataset:
         raise C3DError(f"{path}: line {label_line}: labels {twice} appear more than once")
     rows, line_numbers = [], []
     for number, line in body[1:]:
-        cells = _split(line, tabs)
+        cells = _split(line)
         if len(cells) != len(labels):
             raise C3DError(
                 f"{path}: line {number}: {len(cells)} cells for the {len(labels)} columns of line {label_line}"

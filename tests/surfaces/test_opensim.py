@@ -285,10 +285,10 @@ def test_sto_round_trip_and_classic_layout(tmp_path):
     back = c3dxr.open_sto(tmp_path / "ik.mot")
     xr.testing.assert_equal(back[["knee_angle_r", "pelvis_tx"]].drop_attrs(), table.drop_attrs())
     assert back.attrs["inDegrees"] == "yes"
-    # OpenSim 3's layout: name, description lines, space-separated columns
+    # OpenSim 3's layout: name, description lines, columns separated by tabs or spaces
     (tmp_path / "old.mot").write_text(
         "Coordinates\nversion=1\nnRows=2\nnColumns=3\nUnits are S.I. units\ninDegrees=yes\nendheader\n"
-        "time      hip_flexion_r   knee_angle_r\n 0.000 10.5 -3.0\n 0.010 11.0 -3.5\n"
+        "time\thip_flexion_r\tknee_angle_r\n 0.000 10.5 -3.0\n 0.010\t 11.0\t-3.5\n"
     )
     old = c3dxr.open_mot(tmp_path / "old.mot")
     assert old.attrs["name"] == "Coordinates" and old.attrs["description"] == "Units are S.I. units"
