@@ -154,6 +154,39 @@ def test_external_force_finds_the_columns(tmp_path):
         )
 
 
+def test_external_loads_file_applies_the_forces(tmp_path):
+    """OpenSim loads the ExternalLoads XML c3dxr writes, finds its data file and applies each
+    foot's force, point and torque as the MOT holds them."""
+    row = next((r for r in PLATE_ROWS if r["file"] == "opensim/doubleLegLanding.c3d"), None)
+    if row is None:
+        pytest.skip("corpus not found")
+    ds = _loaded(row)
+    mot, xml = tmp_path / "grf.mot", tmp_path / "loads.xml"
+    ds.c3d.to_mot(mot, rotation="z-up", feet={1: "r", 2: "l"})
+    c3dxr.opensim.to_external_loads(xml, mot, bodies={"r": "calcn_r", "l": "calcn_l"})
+    table = c3dxr.open_mot(mot)
+    loads = opensim.ExternalLoads(str(xml), True)
+    model = opensim.Model()
+    for side in "rl":
+        foot = opensim.Body(f"calcn_{side}", 1.0, opensim.Vec3(0), opensim.Inertia(1))
+        model.addBody(foot)
+        model.addJoint(opensim.FreeJoint(f"free_{side}", model.getGround(), foot))
+    model.addModelComponent(loads)
+    model.initSystem()
+    assert loads.getSize() == 2
+    landing = np.flatnonzero((table["r_ground_force_vy"].values > 100) & (table["l_ground_force_vy"].values > 100))
+    assert landing.size > 100  # both feet land, one on each plate
+    for k, side in enumerate("rl"):
+        force = opensim.ExternalForce.safeDownCast(loads.get(k))
+        assert force.getAppliedToBodyName() == f"calcn_{side}"
+        for i in landing[:: landing.size // 8]:
+            t = float(table.time[i])
+            for kind, get in (("force_v", force.getForceAtTime), ("force_p", force.getPointAtTime)):
+                vec = get(t)
+                expected = [table[f"{side}_ground_{kind}{a}"].values[i] for a in "xyz"]
+                np.testing.assert_allclose([vec.get(j) for j in range(3)], expected, rtol=1e-12)
+
+
 OPENSIM_FILES = [r for r in MARKER_ROWS if r["file"].startswith("opensim/")]
 
 

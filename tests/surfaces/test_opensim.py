@@ -378,3 +378,28 @@ def test_trc_frames_that_skip_are_a_quirk(tmp_path):
     assert list(ds.frame.values) == [1, 2]
     with pytest.raises(c3dxr.C3DError, match="Frame#"):
         c3dxr.open_trc(tmp_path / "f.trc", errors="raise")
+
+
+def test_external_loads_xml(tmp_path):
+    import xml.etree.ElementTree as ET
+
+    first, second = np.full((3, 2), 700.0), np.full((3, 2), 800.0)
+    (tmp_path / "forces").mkdir()
+    mot = tmp_path / "forces" / "grf.mot"
+    plate_trial(first, second).c3d.to_mot(mot, rotation="z-up", feet={1: "r", 2: "l"})
+    xml = tmp_path / "loads.xml"
+    c3dxr.opensim.to_external_loads(xml, mot, bodies={"r": "calcn_r", "l": "calcn_l"})
+    root = ET.parse(xml).getroot()
+    assert root.tag == "OpenSimDocument" and root.get("Version") == "40000"
+    loads = root.find("ExternalLoads")
+    assert loads.findtext("datafile") == "forces/grf.mot"  # relative to the XML's folder
+    forces = loads.findall("objects/ExternalForce")
+    assert [f.findtext("applied_to_body") for f in forces] == ["calcn_r", "calcn_l"]
+    assert [f.findtext("force_identifier") for f in forces] == ["r_ground_force_v", "l_ground_force_v"]
+    assert [f.findtext("point_identifier") for f in forces] == ["r_ground_force_p", "l_ground_force_p"]
+    assert [f.findtext("torque_identifier") for f in forces] == ["r_ground_torque_", "l_ground_torque_"]
+    assert {f.findtext("force_expressed_in_body") for f in forces} == {"ground"}
+    with pytest.raises(c3dxr.C3DError, match="prefix '1'"):
+        c3dxr.opensim.to_external_loads(tmp_path / "other.xml", mot, bodies={"1": "calcn_r"})
+    with pytest.raises(FileExistsError):
+        c3dxr.opensim.to_external_loads(xml, mot, bodies={"r": "calcn_r"})
