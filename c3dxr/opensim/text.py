@@ -19,6 +19,16 @@ FLOAT32_DIGITS = 9
 def read_lines(path: str | os.PathLike[str]) -> list[str]:
     """The file's lines without their line ends (UTF-8, else Latin-1).
 
+    Parameters
+    ----------
+    path
+        The file.
+
+    Returns
+    -------
+    list of str
+        Line k of the file at index k - 1.
+
     Raises
     ------
     FileNotFoundError
@@ -69,9 +79,23 @@ def numbers(
 
 
 def formatted_rows(values: np.ndarray, *, float32: bool, missing: str) -> list[str]:
-    """Each row of a 2-D array as tab-separated numbers: ``%.9g`` for values that came from
-    float32 (enough to give the float32 back), else ``%.17g`` (the float64 itself); NaN as
-    ``missing``."""
+    """Each row of a 2-D array as tab-separated numbers.
+
+    Parameters
+    ----------
+    values
+        (rows, columns), converted to float64.
+    float32
+        Whether the values came from float32: ``%.9g``, enough to give the float32 back;
+        otherwise ``%.17g``, the float64 itself.
+    missing
+        The text of a NaN ("" for an empty cell, or "nan").
+
+    Returns
+    -------
+    list of str
+        One line per row, without a line end.
+    """
     values = np.asarray(values, dtype=np.float64) + 0.0  # -0.0 becomes 0.0
     if values.ndim != 2:
         raise ValueError(f"rows of numbers need a 2-D array, not {values.ndim}-D")
@@ -84,6 +108,15 @@ def formatted_rows(values: np.ndarray, *, float32: bool, missing: str) -> list[s
 def write_text(path: str | os.PathLike[str], lines: list[str], *, overwrite: bool) -> None:
     """Write the lines (each ended by a newline) to a temporary file beside ``path`` and rename
     it over ``path``, so a failure leaves ``path`` as it was.
+
+    Parameters
+    ----------
+    path
+        The file to write.
+    lines
+        Its lines, without line ends; written as UTF-8.
+    overwrite
+        Replace an existing file.
 
     Raises
     ------

@@ -62,6 +62,16 @@ def rotation_matrix(rotation: str | Any) -> np.ndarray:
 def length_scale(source: str, target: str) -> float:
     """The factor that turns lengths in ``source`` units into ``target`` units.
 
+    Parameters
+    ----------
+    source, target
+        "mm", "cm" or "m".
+
+    Returns
+    -------
+    float
+        For example 0.001 from "mm" to "m".
+
     Raises
     ------
     C3DError
@@ -74,11 +84,26 @@ def length_scale(source: str, target: str) -> float:
 
 
 def lab_to_opensim(vectors: np.ndarray, matrix: np.ndarray, scale: float = 1.0) -> np.ndarray:
-    """Vectors along the last axis (size 3), rotated by ``matrix`` and multiplied by ``scale``,
-    in float64."""
+    """Lab vectors in OpenSim's frame.
+
+    Parameters
+    ----------
+    vectors
+        Any shape ending in 3 (x, y, z); NaN stays NaN.
+    matrix
+        The lab -> OpenSim rotation of :func:`rotation_matrix`.
+    scale
+        The unit change (:func:`length_scale`), 1 for forces.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``scale * (matrix @ v)`` for each vector ``v``, float64, of the same shape.
+    """
     return scale * (np.asarray(vectors, dtype=np.float64) @ matrix.T)
 
 
 def opensim_to_lab(vectors: np.ndarray, matrix: np.ndarray, scale: float = 1.0) -> np.ndarray:
-    """The inverse of :func:`lab_to_opensim` for the same ``matrix`` (``scale`` multiplies)."""
+    """The inverse rotation of :func:`lab_to_opensim`: ``scale * (matrix.T @ v)`` for each
+    vector ``v`` (shape ending in 3), float64."""
     return scale * (np.asarray(vectors, dtype=np.float64) @ matrix)
