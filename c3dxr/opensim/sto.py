@@ -122,7 +122,7 @@ def grf_table(
         raise C3DError("the Dataset has no supported force plate (FORCE_PLATFORM:USED, TYPE 1-4)")
     length = str(plates["centre_of_pressure"].attrs.get("units", ""))
     if length not in METRES:
-        raise C3DError(f"POINT:UNITS is {length!r}; the plates' lengths need mm, cm or m")
+        raise C3DError(f"POINT:UNITS is {length!r}; the plates' lengths need mm, cm or m: set ds.attrs['POINT:UNITS']")
     scale = length_scale(length, units)
     sub = np.arange(ds.sizes["subsample"]) / analog_rate(ds)
     times = (np.asarray(ds["time"].values, dtype=np.float64)[:, None] + sub[None, :]).reshape(-1)

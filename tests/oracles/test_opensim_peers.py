@@ -30,10 +30,16 @@ def z_up(vectors: np.ndarray) -> np.ndarray:
 
 
 def _loaded(row: dict[str, str]):
+    """The file's Dataset; one without POINT:UNITS is said to be in mm here (the writers refuse
+    to guess a unit: a user sets it the same way), so its values are checked too."""
     try:
-        return open_corpus(row).load()
+        ds = open_corpus(row).load()
     except c3dxr.C3DError as error:  # the corpus's malformed files
         pytest.skip(f"c3dxr refuses the file: {error}")
+    if "POINT:UNITS" not in ds.attrs and not ds.points.attrs.get("units"):
+        ds = ds.assign_attrs({"POINT:UNITS": "mm"})
+        ds["points"].attrs["units"] = "mm"
+    return ds
 
 
 def _markers(ds):
