@@ -99,6 +99,16 @@ def frame_origin(ds: xr.Dataset) -> int:
     return 1
 
 
+def frame_times(ds: xr.Dataset) -> np.ndarray:
+    """The time of each frame in seconds (float64): the ``time`` coordinate, or for a Dataset
+    without one ``(frame - origin) / POINT:RATE`` with the origin of :func:`frame_origin`, as
+    the reader computes it."""
+    if "time" in ds.coords:
+        return np.asarray(ds["time"].values, dtype=np.float64)
+    frames = np.asarray(ds["frame"].values, dtype=np.float64)
+    return (frames - frame_origin(ds)) / point_rate(ds)
+
+
 # -- interpolation ----------------------------------------------------------------------------
 
 

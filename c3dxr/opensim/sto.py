@@ -31,7 +31,7 @@ import numpy as np
 import xarray as xr
 
 from ..analysis.forceplate import DEFAULT_THRESHOLD, forces
-from ..analysis.resample import analog_rate, interpolate
+from ..analysis.resample import analog_rate, frame_times, interpolate
 from ..error import C3DError, ErrorPolicy
 from .text import formatted_rows, numbers, read_lines, write_text
 from .transform import METRES, lab_to_opensim, length_scale, rotation_matrix
@@ -125,7 +125,7 @@ def grf_table(
         raise C3DError(f"POINT:UNITS is {length!r}; the plates' lengths need mm, cm or m: set ds.attrs['POINT:UNITS']")
     scale = length_scale(length, units)
     sub = np.arange(ds.sizes["subsample"]) / analog_rate(ds)
-    times = (np.asarray(ds["time"].values, dtype=np.float64)[:, None] + sub[None, :]).reshape(-1)
+    times = (frame_times(ds)[:, None] + sub[None, :]).reshape(-1)
     dims = ("frame", "subsample", "platform", "axis")
     flat = {
         name: plates[name].transpose(*dims).values.reshape(times.size, len(plate_numbers), 3)

@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from ..analysis.resample import point_rate
+from ..analysis.resample import frame_times, point_rate
 from ..error import C3DError, ErrorPolicy, check_policy, report
 from .text import formatted_rows, numbers, read_lines, write_text
 from .transform import METRES, lab_to_opensim, length_scale, opensim_to_lab, rotation_matrix
@@ -88,7 +88,8 @@ def to_trc(
     ----------
     ds
         A Dataset of the C3D shape: ``points`` (frame, point, axis) with length ``units``, the
-        ``frame`` and ``time`` coordinates (``time`` is computed from POINT:RATE when absent).
+        ``frame`` and ``time`` coordinates (without ``time``, frame 1 is at 0 s and POINT:RATE
+        gives the step).
     path
         The file to write.
     rotation
@@ -124,7 +125,7 @@ def to_trc(
         raise C3DError(f"point labels {bad} cannot be TRC column labels (empty, or with a tab or line break)")
     rate = point_rate(ds)
     frames = np.asarray(ds["frame"].values, dtype=np.int64)
-    time = np.asarray(ds["time"].values, dtype=np.float64) if "time" in ds.coords else (frames - frames[:1]) / rate
+    time = frame_times(ds)
     n_frames, n_markers = da.sizes["frame"], len(labels)
     values = lab_to_opensim(da.transpose("frame", "point", "axis").values, matrix, scale).reshape(n_frames, -1)
     rows = formatted_rows(values, float32=da.dtype.itemsize <= 4, missing=GAP_CELLS[gaps])

@@ -244,6 +244,14 @@ def test_grf_columns(tmp_path):
     assert g["1_ground_force_vy"].attrs == {} and g.attrs["nRows"] == "6"
 
 
+def test_without_a_time_coordinate(tmp_path):
+    # frame 1 at 0 s, POINT:RATE 100 Hz: frame 11 at 0.1 s; the plate's samples every 5 ms
+    markers().drop_vars("time").c3d.to_trc(tmp_path / "t.trc", rotation="z-up")
+    np.testing.assert_allclose(c3dxr.open_trc(tmp_path / "t.trc").time.values, [0.1, 0.11, 0.12])
+    table = c3dxr.opensim.grf_table(plate_trial(np.full((2, 2), 500.0)).drop_vars("time"), rotation="z-up")
+    np.testing.assert_allclose(table.time.values, [0, 0.005, 0.01, 0.015])
+
+
 def test_grf_per_foot_and_resampled(tmp_path):
     fz = np.array([[500.0, 600.0], [700.0, 800.0], [900.0, 1000.0], [1100.0, 1200.0]])  # samples at 0, 5, 10 … ms
     ds = plate_trial(fz)
