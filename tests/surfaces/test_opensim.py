@@ -337,6 +337,12 @@ def test_convert_to_and_from_opensim(tmp_path, capsys):
     assert main(["convert", str(tmp_path / "trial.c3d"), "-o", str(tmp_path / "t.trc"), "--rotation", "z-up"]) == 0
     assert main(["convert", str(tmp_path / "trial.c3d"), "-o", str(tmp_path / "t.mot"), "--rotation", "z-up"]) == 0
     assert "1_ground_force_vy" in c3dxr.open_mot(tmp_path / "t.mot")
+    feet = ["--feet", "1=r", "--rate", "100", "--units", "mm"]
+    assert (
+        main(["convert", str(tmp_path / "trial.c3d"), "-o", str(tmp_path / "f.mot"), "--rotation", "z-up", *feet]) == 0
+    )
+    per_foot = c3dxr.open_mot(tmp_path / "f.mot")
+    assert per_foot.sizes["time"] == 3 and float(per_foot["r_ground_force_px"][0]) == pytest.approx(300.0)  # mm
     args = ["convert", str(tmp_path / "t.trc"), "-f", "c3d", "-o", str(tmp_path / "back.c3d")]
     assert main([*args, "--rotation", "z-up", "--units", "mm"]) == 0
     back = c3dxr.open_dataset(tmp_path / "back.c3d")
