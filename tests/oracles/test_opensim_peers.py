@@ -18,6 +18,8 @@ import c3dxr
 from tests.support.corpus import corpus_params, corpus_path, corpus_rows, open_corpus
 
 opensim = pytest.importorskip("opensim", reason="the opensim wheel is not available for this Python / platform")
+opensim.Logger.removeFileSink()  # no opensim.log in the working folder
+opensim.Logger.setLevelString("error")  # nor its [info] lines on the console
 
 MARKER_ROWS = [r for r in corpus_rows() if int(r["n_points"]) > 0]
 PLATE_ROWS = [r for r in corpus_rows() if "force plates=" in r["notes"] and int(r["n_analog_channels"]) > 0]
