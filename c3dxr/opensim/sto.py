@@ -338,7 +338,7 @@ def open_sto(path: str | os.PathLike[str]) -> xr.Dataset:
     _count(attrs, "nColumns", len(labels), where.get("nColumns"), path)
     kind = attrs.get("DataType", "double")
     if kind == "double":
-        table = numbers(rows, line_numbers, labels, path) if rows else np.zeros((0, len(labels)))
+        table = numbers(rows, line_numbers, labels, path)
         variables: dict[str, Any] = {label: ("time", table[:, j]) for j, label in enumerate(labels[1:], 1)}
     elif kind == "Vec3":
         width = 1 + 3 * (len(labels) - 1)
@@ -347,7 +347,7 @@ def open_sto(path: str | os.PathLike[str]) -> xr.Dataset:
         if ragged is not None:
             raise C3DError(f"{path}: line {ragged}: a Vec3 cell does not hold three numbers")
         columns = ["time", *(f"{label} {axis}" for label in labels[1:] for axis in "xyz")]
-        table = numbers(split, line_numbers, columns, path) if rows else np.zeros((0, width))
+        table = numbers(split, line_numbers, columns, path)
         vectors = table[:, 1:].reshape(len(rows), len(labels) - 1, 3)
         variables = {label: (("time", "axis"), vectors[:, j]) for j, label in enumerate(labels[1:])}
     else:

@@ -4,6 +4,7 @@ safely (surface layer: numpy and c3dxr's errors only)."""
 
 from __future__ import annotations
 
+import io
 import os
 import tempfile
 from pathlib import Path
@@ -14,6 +15,8 @@ from ..error import C3DError
 
 #: Significant digits that give back a float32 exactly (a float64 gets 17).
 FLOAT32_DIGITS = 9
+#: Empty tab-separated cells made "nan" (twice for runs of them; then at a line's ends).
+EMPTY_CELLS = (("\t\t", "\tnan\t"), ("\t\t", "\tnan\t"), ("\n\t", "\nnan\t"), ("\t\n", "\tnan\n"))
 
 
 def read_lines(path: str | os.PathLike[str]) -> list[str]:
@@ -50,7 +53,7 @@ def numbers(
     Parameters
     ----------
     cells
-        The rows, each a list of ``len(labels)`` cells.
+        The rows, each a list of ``len(labels)`` cells (white space around a number is allowed).
     line_numbers
         The 1-based line of each row, for the error message.
     labels
@@ -58,24 +61,35 @@ def numbers(
     path
         The file, for the error message.
 
+    Returns
+    -------
+    numpy.ndarray
+        (rows, columns) float64, each number correctly rounded.
+
     Raises
     ------
     C3DError
         For a cell that is not a number, naming its line and column.
     """
-    table = np.array(cells, dtype=object).reshape(len(cells), len(labels))
-    table[table == ""] = "nan"
-    try:
-        return table.astype(str).astype(np.float64)
-    except ValueError:  # find the cell, or convert cell by cell what numpy's parser refused
-        out = np.empty(table.shape, dtype=np.float64)
-        for i, (row, line) in enumerate(zip(table, line_numbers, strict=True)):
-            for j, (cell, label) in enumerate(zip(row, labels, strict=True)):
-                try:
-                    out[i, j] = float(cell)
-                except ValueError:
-                    raise C3DError(f"{path}: line {line}: {cell!r} in column {label} is not a number") from None
-        return out
+    if not cells:
+        return np.zeros((0, len(labels)))
+    text = "\n" + "\n".join("\t".join(row) for row in cells) + "\n"
+    for empty, nan in EMPTY_CELLS:
+        text = text.replace(empty, nan)
+    try:  # numpy's C reader: fast, and correctly rounded
+        table = np.loadtxt(io.StringIO(text), delimiter="\t", dtype=np.float64, ndmin=2, comments=None)
+        if table.shape == (len(cells), len(labels)):
+            return table
+    except ValueError:
+        pass
+    out = np.empty((len(cells), len(labels)), dtype=np.float64)  # find the cell, or convert one by one
+    for i, (row, line) in enumerate(zip(cells, line_numbers, strict=True)):
+        for j, (cell, label) in enumerate(zip(row, labels, strict=True)):
+            try:
+                out[i, j] = float(cell) if cell.strip() else np.nan
+            except ValueError:
+                raise C3DError(f"{path}: line {line}: {cell!r} in column {label} is not a number") from None
+    return out
 
 
 def formatted_rows(values: np.ndarray, *, float32: bool, missing: str) -> list[str]:

@@ -201,9 +201,9 @@ def _rows(lines: list[str], width: int, path: str | os.PathLike[str]) -> tuple[l
     for number, line in enumerate(lines[5:], 6):
         if not line.strip():
             continue
-        cells = [c.strip() for c in line.split("\t")]
+        cells = line.split("\t")
         extra = cells[width:]
-        if len(cells) < width or any(extra):
+        if len(cells) < width or "".join(extra).strip():
             raise C3DError(
                 f"{path}: line {number}: {len(_cells(line))} cells; Frame#, Time and the markers need {width}"
             )
@@ -259,7 +259,7 @@ def open_trc(
     if len(rows) != n_frames:
         raise C3DError(f"{path}: line 3: NumFrames={n_frames} but the table has {len(rows)} rows")
     columns = ["Frame#", "Time", *(f"{label} {axis}" for label in labels for axis in "XYZ")]
-    table = numbers(rows, where, columns, path) if rows else np.zeros((0, len(columns)))
+    table = numbers(rows, where, columns, path)
     frames, time = table[:, 0], table[:, 1]
     if not np.isfinite(table[:, :2]).all() or (frames != np.round(frames)).any():
         line = where[int(np.flatnonzero(~np.isfinite(table[:, :2]).all(1) | (frames != np.round(frames)))[0])]
