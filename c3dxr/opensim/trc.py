@@ -127,7 +127,9 @@ def to_trc(
     frames = np.asarray(ds["frame"].values, dtype=np.int64)
     time = frame_times(ds)
     n_frames, n_markers = da.sizes["frame"], len(labels)
-    values = lab_to_opensim(da.transpose("frame", "point", "axis").values, matrix, scale).reshape(n_frames, -1)
+    values = lab_to_opensim(da.transpose("frame", "point", "axis").values, matrix, scale).reshape(
+        n_frames, 3 * n_markers
+    )
     rows = formatted_rows(values, float32=da.dtype.itemsize <= 4, missing=GAP_CELLS[gaps])
     first = int(frames[0]) if n_frames else 1
     header = [rate, rate, n_frames, n_markers, units, rate, first, n_frames]

@@ -417,3 +417,12 @@ def test_external_loads_xml(tmp_path):
         c3dxr.opensim.to_external_loads(tmp_path / "other.xml", mot, bodies={"1": "calcn_r"})
     with pytest.raises(FileExistsError):
         c3dxr.opensim.to_external_loads(xml, mot, bodies={"r": "calcn_r"})
+
+
+@pytest.mark.parametrize("frames", [0, 1])
+def test_trc_of_no_frame_and_of_one(tmp_path, frames):
+    markers().isel(frame=slice(0, frames)).c3d.to_trc(tmp_path / "s.trc", rotation="y-up", units="mm")
+    back = c3dxr.open_trc(tmp_path / "s.trc")
+    assert back.sizes["frame"] == frames and list(back.point.values) == ["A", "B"]
+    assert back.attrs["POINT:RATE"] == 100.0  # the header's: one frame has no step to measure
+    np.testing.assert_array_equal(back.points.values, markers().points.values[:frames, :2])
