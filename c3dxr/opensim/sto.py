@@ -208,7 +208,8 @@ def to_sto(
     table
         A Dataset with a ``time`` coordinate; each data variable along ``time`` alone becomes a
         column.  Its scalar attributes become ``key=value`` header lines (``inDegrees``
-        defaults to ``no``).
+        defaults to ``no``), and the lines of ``description`` (those without ``=``) free
+        header lines, as :func:`open_sto` reads them.
     path
         The file to write.
     name
@@ -244,6 +245,8 @@ def to_sto(
     lines = [name or str(table.attrs.get("name") or Path(path).name)]
     lines += [f"{k}={v}" for k, v in counts.items()]
     lines += [f"{k}={v}" for k, v in meta.items() if k not in WRITTEN_KEYS and "\n" not in v and "=" not in k]
+    description = str(table.attrs.get("description", ""))
+    lines += [line for line in description.splitlines() if line.strip() and "=" not in line]
     lines += ["endheader", "\t".join(["time", *labels])]
     lines += formatted_rows(values, float32=False, missing="nan")
     write_text(path, lines, overwrite=overwrite)

@@ -301,6 +301,8 @@ def test_sto_round_trip_and_classic_layout(tmp_path):
     old = c3dxr.open_mot(tmp_path / "old.mot")
     assert old.attrs["name"] == "Coordinates" and old.attrs["description"] == "Units are S.I. units"
     np.testing.assert_array_equal(old["knee_angle_r"].values, [-3.0, -3.5])
+    c3dxr.opensim.to_sto(old, tmp_path / "again.mot")
+    xr.testing.assert_identical(c3dxr.open_mot(tmp_path / "again.mot").drop_encoding(), old.drop_encoding())
     # lined up with a trial: on its frames' times
     trial = xr.Dataset(coords={"frame": [1, 2, 3], "time": ("frame", [0.0, 0.005, 0.01])})
     np.testing.assert_allclose(old.interp(time=trial.time)["hip_flexion_r"].values, [10.5, 10.75, 11.0])
