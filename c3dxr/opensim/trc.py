@@ -23,6 +23,7 @@ import pandas as pd
 import xarray as xr
 
 from ..analysis.resample import frame_times, point_rate
+from ..analysis.table import TIME_COORD
 from ..error import C3DError, ErrorPolicy, check_policy, report
 from .text import formatted_rows, numbers, read_lines, write_text
 from .transform import METRES, lab_to_opensim, length_scale, opensim_to_lab, rotation_matrix
@@ -40,7 +41,6 @@ HEADER_KEYS = (
 REQUIRED_KEYS = ("DataRate", "NumFrames", "NumMarkers", "Units")
 GAP_CELLS = {"blank": "", "nan": "nan"}
 RATE_TOLERANCE = 1e-3  # relative: a DataRate this close to the Time column's rate agrees with it
-TIME_COORD = {"units": "s", "long_name": "time of the frame on the EVENT:TIMES clock"}
 
 
 # -- writing ----------------------------------------------------------------------------------
