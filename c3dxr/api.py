@@ -10,6 +10,8 @@ from typing import TYPE_CHECKING, Any
 from ._model.decode import dataset_from_file
 from ._model.encode import records_from_dataset
 from ._records.reader import C3DFile
+from ._records.sink import is_stream_target, write_target
+from ._records.source import describe, local_path
 from ._records.writer import ScaleMisfit, encode_file, write_file
 from .error import ErrorPolicy
 
@@ -18,64 +20,132 @@ if TYPE_CHECKING:
 
 
 def open_dataset(
-    path: str | os.PathLike[str],
+    source: str | os.PathLike[str] | bytes | bytearray | memoryview | Any,
     *,
     errors: ErrorPolicy = "warn",
     drop_variables: Iterable[str] | None = None,
     chunks: Any = None,
+    storage_options: dict[str, Any] | None = None,
 ) -> xr.Dataset:
-    """Open a C3D file as a labelled :class:`xarray.Dataset` (design.md §1).
+    """Open a C3D file as a labelled :class:`xarray.Dataset` (docs/data-model.md).
 
     Only the header and parameters are read; the data variables decode the frames asked for
-    when indexed, or all of them on ``.load()``.  ``chunks`` (as for :func:`xarray.open_dataset`:
-    ``{}`` for the natural chunks, ``"auto"``, a dict) gives dask arrays instead.
+    when indexed, or all of them on ``.load()``.
 
-    ``errors`` decides what happens to a repairable quirk of the file: ``"raise"`` refuses it
-    with :class:`~c3dxr.C3DError`, ``"warn"`` repairs it with a :class:`~c3dxr.C3DWarning`,
-    ``"ignore"`` repairs it silently.  Malformed files that cannot be repaired always raise.
-    ``path`` is a path: bytes and streams raise :class:`TypeError`, as the xarray engine does.
+    Parameters
+    ----------
+    source
+        Where the file is: a local path (memory-mapped); ``bytes``, ``bytearray`` or
+        ``memoryview``; a binary file object (read in place when it can seek, from its byte 0;
+        a stream that cannot seek is read to its end at once); an fsspec ``OpenFile``; or a URL
+        that fsspec understands (``s3://``, ``https://``, ``zip://member.c3d::archive.zip``,
+        ``memory://``, chained URLs), read by ranged requests (docs/remote.md).
+    errors
+        What happens to a repairable quirk of the file: ``"raise"`` refuses it with
+        :class:`~c3dxr.C3DError`, ``"warn"`` repairs it with a :class:`~c3dxr.C3DWarning`,
+        ``"ignore"`` repairs it silently.  Malformed files that cannot be repaired always raise.
+    drop_variables
+        Variables to leave out.
+    chunks
+        As for :func:`xarray.open_dataset` (``{}`` for the natural chunks, ``"auto"``, a dict):
+        dask arrays instead of lazy numpy ones.
+    storage_options
+        Options of a URL's filesystem (credentials, ``endpoint_url``, …), as fsspec takes them.
+
+    Returns
+    -------
+    xarray.Dataset
+        Lazy; ``ds.close()`` (or leaving ``with open_dataset(...) as ds:``) releases the map or
+        handle, and a later read opens the file again and checks it is the same file.
+
+    Raises
+    ------
+    C3DError
+        The file is empty, malformed, or changed after opening; or a quirk under ``errors="raise"``.
+    FileNotFoundError
+        No file at the path or URL.
+    ImportError
+        A URL or OpenFile without fsspec (the message names the extra ``c3dxr[remote]``).
+    TypeError
+        ``source`` is none of the kinds above.
     """
-    if not isinstance(path, (str, os.PathLike)):
-        raise TypeError(
-            f"c3dxr opens C3D files by path (a str or os.PathLike), not {type(path).__name__}: "
-            "write the bytes to a file and open that"
-        )
     if chunks is not None:
         import xarray as xr
 
-        return xr.open_dataset(path, engine="c3d", chunks=chunks, errors=errors, drop_variables=drop_variables)
-    with C3DFile.open(path, errors=errors) as c3d:
+        return xr.open_dataset(
+            source,
+            engine="c3d",
+            chunks=chunks,
+            errors=errors,
+            drop_variables=drop_variables,
+            storage_options=storage_options,
+        )
+    c3d = C3DFile.open(source, errors=errors, storage_options=storage_options)
+    try:
         ds = dataset_from_file(c3d)
-    ds.encoding["source"] = str(path)
+    except BaseException:
+        c3d.close()
+        raise
+    ds.encoding["source"] = describe(source)
     if drop_variables is not None:
         ds = ds.drop_vars(list(drop_variables), errors="ignore")
+    ds.set_close(c3d.close)
     return ds
 
 
 def to_c3d(
     ds: xr.Dataset,
-    path: str | os.PathLike[str],
+    target: str | os.PathLike[str] | Any,
     *,
     processor: str | None = None,
     storage: str | None = None,
     overwrite: bool = False,
     fsync: bool = True,
+    storage_options: dict[str, Any] | None = None,
 ) -> None:
-    """Write a Dataset of the design.md §1 shape as a C3D file.
+    """Write a Dataset of the docs/data-model.md shape as a C3D file.
 
-    ``processor`` ("intel", "dec" or "mips") and ``storage`` ("float" or "integer") default to
-    the ones the data came from (``c3d_processor`` / ``c3d_storage``), else Intel float.
+    Parameters
+    ----------
+    ds
+        The Dataset (as :func:`open_dataset` gives, sliced, edited or built from scratch).
+    target
+        A local path; a binary file object (``BytesIO``, a file opened ``"wb"``), written at
+        its position; an fsspec ``OpenFile``; or a URL (``s3://…``, ``memory://…``).
+    processor
+        ``"intel"``, ``"dec"`` or ``"mips"``; default the one the data came from
+        (``c3d_processor``), else Intel.
+    storage
+        ``"float"`` or ``"integer"``; default the one the data came from, else float.
+    overwrite
+        Replace an existing file (a path, OpenFile or URL); a file object is always written.
+    fsync
+        For a local path: flush the temporary file to the disk before the rename.
+    storage_options
+        Options of a URL's filesystem, as fsspec takes them.
+
+    Raises
+    ------
+    C3DError
+        The Dataset cannot become C3D (nothing is written, whatever the target).
+    FileExistsError
+        The target exists and ``overwrite`` is False.
+
+    Notes
+    -----
     Integer storage keeps the Dataset's scales (POINT:SCALE, ``channel_scale`` and
     ``channel_offset``) where its values fit them: it tries them first, and if a value does not
     fit, writes again with scales chosen from the values' ranges.  The records are built and
-    checked first; the data section is then encoded piece by piece into
-    a temporary file beside ``path``, which is flushed to the disk (``os.fsync``) and renamed
-    over ``path``, so a failure at any point leaves ``path`` as it was.  An existing file is
-    replaced only with ``overwrite=True``.  ``fsync=False`` skips the flush, which is most of
-    the time of a write to a fast disk: for batches of files that can be written again, as a
-    crash of the machine soon after may then leave ``path`` empty or incomplete.  A Dataset
-    that cannot become C3D raises :class:`~c3dxr.C3DError`; anything but a Dataset raises
-    :class:`TypeError`, and a folder that does not exist :class:`FileNotFoundError` naming it.
+    checked first.  To a local path (a ``file://`` URL or a local OpenFile too) the data section
+    is then encoded piece by piece into a temporary file beside the target, which is flushed
+    to the disk (``os.fsync``) and renamed over it, so a failure at any point leaves the path as
+    it was; ``fsync=False`` skips the flush, which is most of the time of a write to a fast
+    disk: for batches of files that can be written again, as a crash of the machine soon after
+    may then leave the file empty or incomplete.  To a file object or a URL the whole file is
+    encoded in memory first and written in one call (one upload for an object store, which
+    appears whole or not at all); see docs/remote.md §4.  Anything but a Dataset raises
+    :class:`TypeError`, and a local folder that does not exist :class:`FileNotFoundError`
+    naming it.
     """
     import xarray as xr
 
@@ -83,15 +153,24 @@ def to_c3d(
         kind = type(ds).__name__
         hint = " (a DataArray becomes one with .to_dataset())" if isinstance(ds, xr.DataArray) else ""
         raise TypeError(f"to_c3d writes an xarray.Dataset of c3dxr's shape, not a {kind}{hint}")
-    folder = Path(path).parent
-    if not folder.is_dir():
-        raise FileNotFoundError(f"cannot write {os.fspath(path)}: the folder {folder} does not exist")
+    path = local_path(target)
+    if path is not None and not Path(path).parent.is_dir():
+        raise FileNotFoundError(f"cannot write {path}: the folder {Path(path).parent} does not exist")
+
+    def write(records: Any) -> None:
+        if path is not None:
+            write_file(path, encode_file(records), overwrite=overwrite, fsync=fsync)
+        elif is_stream_target(target):
+            write_target(target, encode_file(records), overwrite=overwrite, storage_options=storage_options)
+        else:
+            raise TypeError(
+                f"a C3D file is written to a path, a binary file object, an fsspec OpenFile or a URL, not {type(target).__name__}"
+            )
+
     try:  # the Dataset's own integer scales, unchecked: a round trip's values fit them
-        records = records_from_dataset(ds, processor=processor, storage=storage, fit_scales=False)
-        write_file(path, encode_file(records), overwrite=overwrite, fsync=fsync)
+        write(records_from_dataset(ds, processor=processor, storage=storage, fit_scales=False))
     except ScaleMisfit:  # a value they cannot store: scales fitted to the values' ranges
-        records = records_from_dataset(ds, processor=processor, storage=storage)
-        write_file(path, encode_file(records), overwrite=overwrite, fsync=fsync)
+        write(records_from_dataset(ds, processor=processor, storage=storage))
 
 
 NETCDF3_ENGINES = ("scipy",)

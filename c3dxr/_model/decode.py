@@ -84,7 +84,7 @@ class _Builder:
         self.consume("POINT", ["FRAMES", "LONG_FRAMES", "DATA_START"], "frame")
         self.consume("TRIAL", ["ACTUAL_START_FIELD", "ACTUAL_END_FIELD"], "frame")
 
-        source = FrameSource(c3d.path if c3d.path is not None else bytes(c3d.raw_buffer()), d)
+        source = FrameSource(c3d.source, d)
         point_units = c3d.strings("POINT", "UNITS")[:1] or [""]
 
         # a RangeIndex: opening takes the same time whatever the frame count (no array of numbers)
@@ -214,7 +214,7 @@ class _Builder:
         rotation = self.c3d.rotations
         if rotation is None:
             return None
-        matrices, reliability = rotation.decode(self.c3d.raw_buffer())
+        matrices, reliability = rotation.decode(self.c3d.source.read(rotation.offset, rotation.byte_count))
         n_frames = self.c3d.data.frame_count
         if rotation.frame_count < n_frames:  # a short section: the missing frames are NaN
             pad = n_frames - rotation.frame_count

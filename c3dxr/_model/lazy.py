@@ -1,20 +1,16 @@
 """Lazy data variables: xarray BackendArrays that decode only the frames asked for.
 
-Each array holds a :class:`FrameSource` (a path or bytes, and the data description) that maps
-the file on first use in each process; it is thread-safe and picklable, so dask workers read
-their own chunks.  A read decodes blocks of frames straight into the output, so the temporary
+Each array holds a :class:`FrameSource` (the file's byte source, and the data description); it
+is thread-safe and picklable (as a path, URL or bytes, never an open map or connection), so
+dask workers read their own chunks.  A read decodes blocks of frames straight into the output, so the temporary
 memory stays bounded whatever the selection; the blocks of a large read decode side by side on
 a few threads (the compiled codec releases the GIL).
 """
 
 from __future__ import annotations
 
-import contextlib
-import mmap
-import os
 import threading
 from collections import OrderedDict
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -30,7 +26,7 @@ from .._records.frames import (
     residuals_from_words,
 )
 from .._records.reader import DataDescription
-from ..error import C3DError
+from .._records.source import ByteSource
 
 BLOCK_BYTES = 8 << 20  # stored bytes being decoded at a time, over all threads: bounds a read's temporaries
 CHUNK_BYTES = 64 << 20  # stored bytes per natural dask chunk
@@ -45,20 +41,27 @@ VARIABLES: dict[str, tuple[tuple[str, ...], np.dtype]] = {
 
 
 class FrameSource:
-    """The data section of one file, a path or bytes.
+    """The data section of one file, read through its :class:`~c3dxr._records.source.ByteSource`.
 
-    A path is memory-mapped on first use in each process (a lock guards that; pickling leaves
-    the map behind), so the variables of a Dataset decode from the same pages without copying
-    them.  After each block is decoded its pages are handed back to the system, so a full load
-    does not keep the file's pages counted against the process.
+    The byte source is what the file was opened from (a local map, a buffer, a stream, an
+    fsspec file); it pickles as what it was opened from, so dask workers read their own ranges.
+    Each read takes the contiguous range of the frames asked for in one request.  After a block
+    of a map is decoded its pages are handed back to the system, so a full load does not keep
+    the file's pages counted against the process.  The locks are made anew in a forked child.
     """
 
-    def __init__(self, origin: Path | bytes, data: DataDescription) -> None:
+    def __init__(self, origin: ByteSource, data: DataDescription) -> None:
         self.origin, self.data = origin, data
         self._lock = threading.Lock()
-        self._map: mmap.mmap | bytes | None = None
         self._words: OrderedDict[tuple[int, int], np.ndarray] = OrderedDict()  # recent blocks' point words
         self._pending: dict[tuple[int, int], threading.Event] = {}  # words being worked out, by block
+        threads.renew_after_fork(self)
+
+    def after_fork(self) -> None:
+        """In a forked child: fresh locks and no claims (the parent's threads are not there to
+        settle them)."""
+        self._lock = threading.Lock()
+        self._words, self._pending = OrderedDict(), {}
 
     def words(self, start: int, stop: int, records: np.ndarray) -> np.ndarray:
         """:func:`~c3dxr.data.point_words` of frames ``start:stop`` (all points), kept for the
@@ -107,37 +110,19 @@ class FrameSource:
         if pending is not None:
             pending.set()
 
-    def _buffer(self) -> mmap.mmap | bytes:
-        with self._lock:
-            if self._map is None:
-                if isinstance(self.origin, bytes):
-                    self._map = self.origin
-                else:
-                    with open(self.origin, "rb") as f:
-                        self._map = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
-            return self._map
-
     def read(self, start: int, stop: int) -> np.ndarray:
-        """Stored frames ``start:stop`` (0-based) as a structured array viewing the file."""
-        buffer = self._buffer()
-        # the file's size now, not the map's: touching mapped pages past a truncation is SIGBUS
-        size = len(buffer) if isinstance(self.origin, bytes) else min(len(buffer), os.path.getsize(self.origin))
-        if stop > start and self.data.data_offset + stop * self.data.layout.frame_bytes > size:
-            where = self.origin if isinstance(self.origin, Path) else "the buffer"
-            raise C3DError(f"{where}: the file is shorter than its frames (it changed after opening?)")
-        return self.data.frames(buffer, start, stop)
+        """Stored frames ``start:stop`` (0-based) as a structured array (a view of a map or
+        buffer); the source refuses a file that changed since it was opened."""
+        return self.data.frames(self.origin, start, stop)
 
     def release(self, start: int, stop: int) -> None:
         """Hand the pages of frames ``start:stop`` back to the system (they stay cached)."""
-        buffer = self._map
-        if not isinstance(buffer, mmap.mmap) or not hasattr(mmap, "MADV_DONTNEED"):
-            return
         size = self.data.layout.frame_bytes
-        first = (self.data.data_offset + start * size) // mmap.PAGESIZE * mmap.PAGESIZE
-        last = self.data.data_offset + stop * size
-        if last > first:
-            with contextlib.suppress(OSError, ValueError):
-                buffer.madvise(mmap.MADV_DONTNEED, first, min(last, len(buffer)) - first)
+        self.origin.release(self.data.data_offset + start * size, (stop - start) * size)
+
+    def close(self) -> None:
+        """Release the file's map or handle (a later read opens it again, and checks it)."""
+        self.origin.close()
 
     def __getstate__(self) -> dict[str, Any]:
         return {"origin": self.origin, "data": self.data}

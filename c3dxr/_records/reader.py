@@ -1,11 +1,12 @@
 """Record layer: a C3D file as records (header, parameters, a resolved description of its data).
 
-:class:`C3DFile` opens a file (the model layer maps it again for the data).  It locates the
+:class:`C3DFile` reads a file through its :class:`~.source.ByteSource` (a map of a local file,
+a buffer, a stream or ranged requests, see :mod:`.source`), which the lazy data keeps.  It locates the
 sections, decodes the header and parameters, and resolves what the data section holds
 (processor, storage, counts, rates, first frame, frame count, analog scaling) with the
 cross-checks and repairs of the format notes (docs/format.md §6.5, §6.6, §7.1.1, §8).  Every
-repair goes through the ``errors=`` policy.  Stored frames are views of a read-only memory map
-(:meth:`C3DFile.raw_frames`).  Writing, the same tables run backwards, is in :mod:`.writer`;
+repair goes through the ``errors=`` policy.  Stored frames are views of the bytes the source
+reads (:meth:`C3DFile.raw_frames`).  Writing, the same tables run backwards, is in :mod:`.writer`;
 the ROTATION section in :mod:`.rotation`.
 
 Imports: numpy and the other record modules only (never xarray).
@@ -13,11 +14,10 @@ Imports: numpy and the other record modules only (never xarray).
 
 from __future__ import annotations
 
-import contextlib
 import mmap
 import os
 from dataclasses import dataclass, field
-from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -27,6 +27,7 @@ from .header import BLOCK, HEADER_KEY, Header, decode_header
 from .parameter import CHAR, FLOAT, INT, MAX_BLOCKS, Parameter, ParameterSection, decode_parameters
 from .processor import BY_CODE, Processor
 from .rotation import RotationDescription
+from .source import ByteSource, MemoryBuffer, open_source
 
 LONG_FRAMES_MARK = 65535  # POINT:FRAMES value meaning "see LONG_FRAMES or TRIAL"
 
@@ -46,23 +47,35 @@ class DataDescription:
     analog_offset: np.ndarray = field(default_factory=lambda: np.zeros(0))
     gen_scale: float = 1.0
 
-    def frames(self, buffer: bytes | mmap.mmap, start: int = 0, stop: int | None = None) -> np.ndarray:
-        """Structured array of stored frames ``start:stop`` (0-based) of ``buffer``, a view."""
+    def frames(self, source: ByteSource, start: int = 0, stop: int | None = None) -> np.ndarray:
+        """Structured array of stored frames ``start:stop`` (0-based), read from ``source`` in
+        one range (a view of a map or buffer).
+
+        Raises
+        ------
+        C3DError
+            The source no longer holds those bytes (the file changed after opening).
+        """
         stop = self.frame_count if stop is None else min(stop, self.frame_count)
         start = max(0, min(start, stop))
         dtype = self.layout.dtype
         if dtype.itemsize == 0:
             return np.zeros(stop - start, dtype=dtype)
-        return np.frombuffer(buffer, dtype=dtype, count=stop - start, offset=self.data_offset + start * dtype.itemsize)
+        raw = source.read(self.data_offset + start * dtype.itemsize, (stop - start) * dtype.itemsize)
+        return np.frombuffer(raw, dtype=dtype, count=stop - start)
 
 
 class C3DFile:
-    """Records of one C3D file, read from a buffer (a read-only memory map for paths)."""
+    """Records of one C3D file, read from a :class:`~.source.ByteSource` (or a buffer)."""
 
-    def __init__(self, buffer: bytes | mmap.mmap, *, errors: ErrorPolicy = "warn", name: str = "<bytes>"):
+    def __init__(
+        self, buffer: ByteSource | bytes | mmap.mmap, *, errors: ErrorPolicy = "warn", name: str | None = None
+    ):
         self.errors = check_policy(errors)
-        self.name = name
-        self.path: Path | None = None  # set by open(); None for a buffer
+        if not isinstance(buffer, ByteSource):
+            buffer = MemoryBuffer(buffer, name or "<bytes>")
+        self.source = buffer
+        self.name = name or buffer.name
         self._undeclared = False  # no frame count declared (POINT:FRAMES 0, header last < first)
         self._buffer = buffer
         self.size = len(buffer)
@@ -84,29 +97,31 @@ class C3DFile:
         self.rotations = self._describe_rotations()
 
     @classmethod
-    def open(cls, path: str | os.PathLike[str], *, errors: ErrorPolicy = "warn") -> C3DFile:
-        """Open a file through a read-only memory map."""
-        path = Path(path)
-        with open(path, "rb") as f:
-            size = os.fstat(f.fileno()).st_size
-            if size == 0:
-                raise C3DError(f"{path}: the file is empty")
-            buffer = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+    def open(
+        cls,
+        target: str | os.PathLike[str] | Any,
+        *,
+        errors: ErrorPolicy = "warn",
+        storage_options: dict[str, Any] | None = None,
+    ) -> C3DFile:
+        """Open a file wherever it is: a path (memory-mapped), bytes, a file object, an fsspec
+        ``OpenFile`` or a URL (see :func:`~.source.open_source`, which takes the same).
+
+        Raises
+        ------
+        C3DError
+            The file is empty, malformed, or (``errors="raise"``) has a repairable quirk.
+        """
+        source = open_source(target, storage_options=storage_options)
         try:
-            c3d = cls(buffer, errors=errors, name=str(path))
+            return cls(source, errors=errors)
         except BaseException:
-            with contextlib.suppress(BufferError):
-                buffer.close()
+            source.close()
             raise
-        c3d.path = path
-        return c3d
 
     def close(self) -> None:
-        if isinstance(self._buffer, mmap.mmap):
-            # Arrays may still view the frames (kept by a caller or a traceback): the map then
-            # closes when the last of them goes, and raising here would hide the real error.
-            with contextlib.suppress(BufferError):
-                self._buffer.close()
+        """Release the source's map or handle (the lazy arrays of a Dataset share it)."""
+        self.source.close()
 
     def __enter__(self) -> C3DFile:
         return self
@@ -118,14 +133,14 @@ class C3DFile:
 
     def _find_base(self) -> int:
         """Offset of the header: 0, or past leading zero bytes (a Vicon quirk, guide §8)."""
-        buf = self._buffer
         if self.size < 2:
             raise C3DError(f"{self.name}: {self.size} bytes is too short for a C3D header")
+        limit = min(self.size, 64 * BLOCK)
+        buf = bytes(self._buffer[:limit])  # one read, however the bytes are reached
         if buf[1] == HEADER_KEY and buf[0] != 0:
             return 0
-        limit = min(self.size, 64 * BLOCK)
         start = next((i for i in range(limit) if buf[i] != 0), None)
-        if start is not None and start > 0 and start + 1 < self.size and buf[start + 1] == HEADER_KEY:
+        if start is not None and start > 0 and start + 1 < len(buf) and buf[start + 1] == HEADER_KEY:
             report(self.errors, f"{self.name}: {start} zero bytes precede the header; skipped them")
             return start
         raise C3DError(f"{self.name}: byte 1 is 0x{buf[1]:02X}, not the C3D key 0x50: not a C3D file")
@@ -505,10 +520,7 @@ class C3DFile:
 
     # -- frames ---------------------------------------------------------------------------
 
-    def raw_buffer(self) -> bytes | mmap.mmap:
-        """The whole file as read (for a buffer-backed file that lazy arrays must keep)."""
-        return self._buffer
-
     def raw_frames(self, start: int = 0, stop: int | None = None) -> np.ndarray:
-        """Structured array of stored frames ``start:stop`` (0-based), without copying."""
-        return self.data.frames(self._buffer, start, stop)
+        """Structured array of stored frames ``start:stop`` (0-based), without copying a map
+        or buffer."""
+        return self.data.frames(self.source, start, stop)

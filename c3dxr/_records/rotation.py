@@ -6,7 +6,6 @@ Imports: numpy and the processor record only.
 
 from __future__ import annotations
 
-import mmap
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,9 +28,15 @@ class RotationDescription:
     def dtype(self) -> np.dtype:
         return np.dtype((self.processor.float_word, (self.subsamples, self.segments, 17)))
 
-    def decode(self, buffer: bytes | mmap.mmap) -> tuple[np.ndarray, np.ndarray]:
-        """(transforms (frame, subsample, segment, row, column), reliability (frame, subsample, segment))."""
-        raw = np.frombuffer(buffer, dtype=self.dtype, count=self.frame_count, offset=self.offset)
+    @property
+    def byte_count(self) -> int:
+        """Bytes of the section's frames (from ``offset``)."""
+        return self.frame_count * self.dtype.itemsize
+
+    def decode(self, section: bytes | memoryview) -> tuple[np.ndarray, np.ndarray]:
+        """(transforms (frame, subsample, segment, row, column), reliability (frame, subsample, segment))
+        from the ``byte_count`` bytes of the section."""
+        raw = np.frombuffer(section, dtype=self.dtype, count=self.frame_count)
         values = self.processor.decode_float(raw)
         shape = values.shape[:-1]
         matrices = values[..., :16].reshape(*shape, 4, 4).swapaxes(-1, -2)  # column-major in the file

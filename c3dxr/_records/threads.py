@@ -9,13 +9,32 @@ from __future__ import annotations
 
 import os
 import threading
+import weakref
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor, wait
+from typing import Any
 
 THREADS = min(4, os.cpu_count() or 1)  # threads working on the blocks of one read or write
 
 _POOL: tuple[int, ThreadPoolExecutor] | None = None  # (the process it belongs to, the pool)
 _POOL_LOCK = threading.Lock()
+_FORK_RENEWED: weakref.WeakSet[Any] = weakref.WeakSet()  # objects whose after_fork() a forked child calls
+
+
+def renew_after_fork(owner: Any) -> None:
+    """Have ``owner.after_fork()`` called in every child this process forks from now on (while
+    ``owner`` lives): there it makes its locks anew, as a thread of the parent that held one at
+    the fork does not exist in the child to release it."""
+    _FORK_RENEWED.add(owner)
+
+
+def _renew_in_child() -> None:
+    for owner in list(_FORK_RENEWED):
+        owner.after_fork()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_renew_in_child)
 
 
 def _pool() -> ThreadPoolExecutor:

@@ -154,7 +154,7 @@ def test_file_truncated_after_opening(tmp_path) -> None:
     _ = ds.points[:2].values  # the file is mapped now
     with open(path, "r+b") as f:  # another program cuts the file
         f.truncate(20000)
-    with pytest.raises(c3dxr.C3DError, match="shorter than its frames"):
+    with pytest.raises(c3dxr.C3DError, match="changed since it was opened"):
         ds.load()
 
 

@@ -6,7 +6,6 @@ messages and warnings a person reads about them.  Each file is generated with
 
 from __future__ import annotations
 
-import io
 import warnings
 
 import numpy as np
@@ -118,9 +117,8 @@ def test_messages_a_person_can_act_on(tmp_path) -> None:
     assert list(tmp_path.iterdir()) == [path]  # no temporary file left anywhere
     with pytest.raises(TypeError, match="needs a Dataset|xarray.Dataset .* not a DataArray"):
         c3dxr.to_c3d(ds["points"], tmp_path / "x.c3d")
-    for stream in (path.read_bytes(), io.BytesIO(path.read_bytes())):
-        with pytest.raises(TypeError, match=f"by path .* not {type(stream).__name__}"):
-            c3dxr.open_dataset(stream)
+    with pytest.raises(TypeError, match="a path, bytes, a binary file object, an fsspec OpenFile or a URL, not int"):
+        c3dxr.open_dataset(42)  # bytes and streams open (tests/surfaces/test_remote.py); this is none of them
 
 
 def test_netcdf_from_the_main_install(tmp_path) -> None:

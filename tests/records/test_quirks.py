@@ -67,7 +67,8 @@ def remove(group: str, name: str) -> Edit:
 
 
 def open_bytes(tmp_path, raw: bytes, errors: str = "warn") -> xr.Dataset:
-    path = tmp_path / "doctored.c3d"
+    # a new file each time: rewriting a file in place under a lazy Dataset is refused at its next read
+    path = tmp_path / f"doctored-{len(list(tmp_path.iterdir()))}.c3d"
     path.write_bytes(raw)
     return c3dxr.open_dataset(path, errors=errors)  # type: ignore[arg-type]
 
