@@ -72,6 +72,8 @@ def open_dataset(
     if chunks is not None:
         import xarray as xr
 
+        if isinstance(source, (bytes, bytearray)):
+            source = memoryview(source)  # xarray takes bytes for a path when it tokenizes the chunks
         return xr.open_dataset(
             source,
             engine="c3d",

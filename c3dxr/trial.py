@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from ._records.source import is_url, needs_fsspec
 from .api import open_dataset
 from .error import ErrorPolicy
 
@@ -45,15 +46,19 @@ def as_trial(ds: xr.Dataset) -> xr.Dataset:
 
 
 def open_trials(
-    paths: str | os.PathLike[str] | Sequence[str | os.PathLike[str]],
+    paths: str | os.PathLike[str] | Sequence[Any],
     *,
     errors: ErrorPolicy = "warn",
     chunks: Any = None,
     parallel: bool = False,
+    storage_options: dict[str, Any] | None = None,
 ) -> xr.Dataset:
     """Open many C3D files as one Dataset along ``trial``, aligned by point and channel name.
 
-    ``paths`` is a list of files, a folder (its ``*.c3d`` files, sorted) or a glob pattern.  A
+    ``paths`` is a list of files, a folder (its ``*.c3d`` files, sorted) or a glob pattern,
+    local or a URL (``"s3://bucket/study/*.c3d"``, a folder URL); a list may hold paths, URLs
+    and fsspec ``OpenFile`` objects.  URLs are opened with ``storage_options`` and read in
+    place by ranged requests (see :func:`c3dxr.open_dataset`): nothing is downloaded whole.  A
     point or channel missing from a trial is NaN there, as are the frames past a shorter trial's
     end; ``frame`` counts from each trial's start, and ``frame_number``, ``time`` (trial, frame)
     and ``source`` (trial) say where each value came from.  Parameters that differ between the
@@ -66,14 +71,15 @@ def open_trials(
     arrays; with ``chunks`` the arrays stay lazy and decode wherever they are computed.
     (``xarray.open_mfdataset`` cannot fill a missing camera mask with 0, hence this function.)
     """
-    files = _files(paths)
+    files = _remote_files(paths, storage_options) if is_url(paths) else _files(paths)
     if not files:
         raise FileNotFoundError(f"no C3D file in {paths!r}")
 
-    def one(path: str) -> xr.Dataset:
-        return as_trial(open_dataset(path, errors=errors, chunks=chunks))
+    def one(path: Any) -> xr.Dataset:
+        options = storage_options if is_url(path) else None
+        return as_trial(open_dataset(path, errors=errors, chunks=chunks, storage_options=options))
 
-    def loaded(path: str) -> xr.Dataset:
+    def loaded(path: Any) -> xr.Dataset:
         return one(path).load()
 
     if parallel:
@@ -115,7 +121,20 @@ def _same(a: Any, b: Any) -> bool:
     return bool(a == b)
 
 
-def _files(paths: str | os.PathLike[str] | Sequence[str | os.PathLike[str]]) -> list[str]:
+def _remote_files(url: str, storage_options: dict[str, Any] | None) -> list[Any]:
+    """The files a URL names, as fsspec OpenFiles sorted by path: a glob's matches, a folder's
+    ``*.c3d`` files, or the one file."""
+    fsspec = needs_fsspec()
+    fs, path = fsspec.core.url_to_fs(url, **(storage_options or {}))
+    if not any(c in path for c in "*?[") and fs.isdir(path):
+        path = path.rstrip("/") + "/*.c3d"
+    elif not any(c in path for c in "*?["):
+        return list(fsspec.open_files(url, **(storage_options or {})))
+    matches = fs.glob(path, detail=True)  # one listing; its entries say which are files
+    return [fsspec.core.OpenFile(fs, name) for name, info in sorted(matches.items()) if info.get("type") == "file"]
+
+
+def _files(paths: str | os.PathLike[str] | Sequence[Any]) -> list[Any]:
     if isinstance(paths, (str, os.PathLike)):
         path = Path(paths)
         if path.is_dir():
@@ -126,4 +145,4 @@ def _files(paths: str | os.PathLike[str] | Sequence[str | os.PathLike[str]]) -> 
             str(p)
             for p in Path(path.anchor or ".").glob(str(path.relative_to(path.anchor)) if path.anchor else str(path))
         )
-    return [str(p) for p in paths]
+    return [p if is_url(p) or not isinstance(p, (str, os.PathLike)) else str(p) for p in paths]

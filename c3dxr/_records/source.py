@@ -344,6 +344,8 @@ class RemoteFile(ByteSource):
             data = self.fs.cat_file(self.path, start=offset, end=end)
         except FileNotFoundError as exc:
             raise C3DError(f"{self.name}: the file is gone (it was there at open)") from exc
+        except Exception as exc:  # the filesystem's own (a connection closed mid-body, a timeout): say which file
+            raise C3DError(f"{self.name}: reading bytes {offset}-{end} failed: {type(exc).__name__}: {exc}") from exc
         if len(data) != end - offset:
             raise C3DError(
                 f"{self.name}: asked for bytes {offset}-{end}, received {len(data)} bytes (the transfer was cut short, or the file changed)"
