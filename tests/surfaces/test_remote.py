@@ -218,7 +218,7 @@ def test_s3_selection_fetches_about_its_frames(s3_bucket, big) -> None:
 
 def test_open_trials_over_s3_on_a_two_worker_cluster(s3_bucket, tmp_path) -> None:
     distributed = pytest.importorskip("distributed")
-    rows = [r for r in corpus_rows() if r["file"].startswith("c3d.org/sample01/Eb015p")][:3]
+    rows = [r for r in corpus_rows() if r["file"].startswith("c3d.org/sample01/")][:3]
     if len(rows) < 3:
         pytest.skip("corpus not available")
     fs, options, _ = s3_bucket
