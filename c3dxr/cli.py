@@ -18,7 +18,7 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import partial
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any
 
 import numpy as np
@@ -27,6 +27,7 @@ import xarray as xr
 from . import __version__
 from ._records.parameter import CHAR, TYPE_NAMES, Group, Parameter
 from ._records.reader import C3DFile
+from ._records.source import is_url
 from .analysis.resample import analog_rate, point_rate
 from .analysis.table import to_dataframe
 from .api import open_dataset, to_c3d, to_netcdf
@@ -39,6 +40,19 @@ LARGE_FILE = 64 << 20  # bytes from which a single conversion reports its progre
 REQUIRES = {"zarr": "zarr", "parquet": "pyarrow"}  # optional packages a format needs
 SHOWN_LABELS = 8  # labels listed by `info` before "…"
 VALUE_WIDTH = 40  # characters of a parameter value shown by `params`
+
+
+Input = Path | str  # a FILE argument: a local path, or a URL (fsspec reads it; c3dxr[remote])
+
+
+def _input(text: str) -> Input:
+    """A FILE argument: a URL kept as text, anything else a local path."""
+    return text if is_url(text) else Path(text)
+
+
+def _stem(source: Input) -> str:
+    """The file name without its extension (of a chained URL's first part)."""
+    return source.stem if isinstance(source, Path) else PurePosixPath(source.split("::", 1)[0]).stem
 
 
 class CLIError(Exception):
@@ -83,9 +97,9 @@ def _repairs() -> Iterator[list[str]]:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
-def _open(path: Path, *, load: bool = False) -> tuple[xr.Dataset, list[str]]:
+def _open(path: Input, *, load: bool = False) -> tuple[xr.Dataset, list[str]]:
     """The Dataset of a C3D file (errors="warn") and the repairs made while reading it."""
-    if not path.is_file():
+    if isinstance(path, Path) and not path.is_file():
         raise CLIError(f"{path}: no such file" if not path.exists() else f"{path}: not a file")
     with _repairs() as repairs:
         ds = open_dataset(path, errors="warn")
@@ -245,8 +259,8 @@ def _table(header: list[str], rows: list[list[str]]) -> list[str]:
 
 
 def cmd_params(args: argparse.Namespace) -> int:
-    path: Path = args.file
-    if not path.is_file():
+    path: Input = args.file
+    if isinstance(path, Path) and not path.is_file():
         raise CLIError(f"{path}: no such file")
     with _repairs() as repairs, C3DFile.open(path, errors="warn") as c3d:
         rows = parameter_rows(c3d, args.group)
@@ -276,7 +290,7 @@ def _outputs(files: Sequence[Path], out: Path, fmt: str | None) -> list[tuple[Pa
         raise CLIError(f"{out}: a folder of outputs needs --format", status=2)
     if out.exists() and not out.is_dir():
         raise CLIError(f"{out}: exists and is not a folder")
-    targets = [(f, out / f"{f.stem}.{fmt}", fmt) for f in files]
+    targets = [(f, out / f"{_stem(f)}.{fmt}", fmt) for f in files]
     twice = [t.name for t, n in Counter(t for _, t, _ in targets).items() if n > 1]
     if twice:
         raise CLIError(f"several inputs would be written to {twice[0]}")
@@ -348,7 +362,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
         args.output.mkdir(parents=True, exist_ok=True)
     status = 0
     for i, (source, target, fmt) in enumerate(jobs, 1):
-        size = source.stat().st_size if source.is_file() else 0
+        size = source.stat().st_size if isinstance(source, Path) and source.is_file() else 0
         if len(jobs) > 1 or size >= LARGE_FILE:  # progress for many files, and for a large one
             _say(f"[{i}/{len(jobs)}] {source} ({size / 2**20:.0f} MiB) -> {target}")
         started = time.perf_counter()
@@ -518,12 +532,12 @@ def parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     info = sub.add_parser("info", help="summarise each file, like ncdump -h", description="Summarise C3D files.")
-    info.add_argument("files", nargs="+", type=Path, metavar="FILE")
+    info.add_argument("files", nargs="+", type=_input, metavar="FILE")
     info.add_argument("--json", action="store_true", help="print a JSON list, one object per file")
     info.set_defaults(run=cmd_info)
 
     params = sub.add_parser("params", help="the parameter section as a table", description="List the parameters.")
-    params.add_argument("file", type=Path, metavar="FILE")
+    params.add_argument("file", type=_input, metavar="FILE")
     params.add_argument("--group", "-g", metavar="G", help="only the group G (and its parameters)")
     params.set_defaults(run=cmd_params)
 
@@ -534,7 +548,7 @@ def parser() -> argparse.ArgumentParser:
         "(each input's stem + the extension of --format).  CSV writes the points to OUT and the "
         "analogs to OUT_analogs.csv.",
     )
-    conv.add_argument("files", nargs="+", type=Path, metavar="FILE")
+    conv.add_argument("files", nargs="+", type=_input, metavar="FILE")
     conv.add_argument("-o", "--output", type=Path, required=True, metavar="OUT")
     conv.add_argument("-f", "--format", choices=FORMATS, help="output format (default: from OUT's extension)")
     conv.add_argument("--processor", choices=("intel", "dec", "mips"), help="C3D output: processor type")
@@ -544,7 +558,7 @@ def parser() -> argparse.ArgumentParser:
     conv.set_defaults(run=cmd_convert)
 
     val = sub.add_parser("validate", help="list quirks and problems", description="Check C3D files.")
-    val.add_argument("files", nargs="+", type=Path, metavar="FILE")
+    val.add_argument("files", nargs="+", type=_input, metavar="FILE")
     val.add_argument("--strict", action="store_true", help="exit non-zero also when a file needed repairs")
     val.set_defaults(run=cmd_validate)
     viewer = sub.add_parser(

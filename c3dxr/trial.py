@@ -71,7 +71,7 @@ def open_trials(
     arrays; with ``chunks`` the arrays stay lazy and decode wherever they are computed.
     (``xarray.open_mfdataset`` cannot fill a missing camera mask with 0, hence this function.)
     """
-    files = _remote_files(paths, storage_options) if is_url(paths) else _files(paths)
+    files = _remote_files(paths, storage_options) if isinstance(paths, str) and is_url(paths) else _files(paths)
     if not files:
         raise FileNotFoundError(f"no C3D file in {paths!r}")
 

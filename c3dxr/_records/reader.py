@@ -14,7 +14,6 @@ Imports: numpy and the other record modules only (never xarray).
 
 from __future__ import annotations
 
-import mmap
 import os
 from dataclasses import dataclass, field
 from typing import Any
@@ -69,7 +68,11 @@ class C3DFile:
     """Records of one C3D file, read from a :class:`~.source.ByteSource` (or a buffer)."""
 
     def __init__(
-        self, buffer: ByteSource | bytes | mmap.mmap, *, errors: ErrorPolicy = "warn", name: str | None = None
+        self,
+        buffer: ByteSource | bytes | bytearray | memoryview,
+        *,
+        errors: ErrorPolicy = "warn",
+        name: str | None = None,
     ):
         self.errors = check_policy(errors)
         if not isinstance(buffer, ByteSource):

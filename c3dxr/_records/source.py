@@ -153,7 +153,7 @@ class ByteSource:
 class MemoryBuffer(ByteSource):
     """Bytes held in memory (``bytes``, a ``bytearray`` or ``memoryview`` copied, a stream read whole)."""
 
-    def __init__(self, data: bytes | memoryview, name: str = "<bytes>") -> None:
+    def __init__(self, data: bytes | bytearray | memoryview, name: str = "<bytes>") -> None:
         self.data = data if isinstance(data, bytes) else bytes(data)  # a copy the caller cannot change
         self.name, self.size = name, len(self.data)
         self._view = memoryview(self.data)
@@ -322,7 +322,6 @@ class RemoteFile(ByteSource):
         self.fs, self.path, self.name = fs, path, name
         self._lock = threading.Lock()
         self._cache: OrderedDict[int, bytes] = OrderedDict()  # start offset -> bytes fetched there
-        self.fetched = 0  # bytes received, for the benchmarks
         if size is None:
             try:
                 size = fs.size(path)
@@ -351,7 +350,6 @@ class RemoteFile(ByteSource):
                 f"{self.name}: asked for bytes {offset}-{end}, received {len(data)} bytes (the transfer was cut short, or the file changed)"
             )
         with self._lock:
-            self.fetched += len(data)
             self._cache[offset] = data
             while sum(len(d) for d in self._cache.values()) > CACHE_BYTES and len(self._cache) > 1:
                 self._cache.popitem(last=False)
@@ -403,6 +401,8 @@ def open_source(target: Any, *, storage_options: dict[str, Any] | None = None) -
     TypeError
         Something that is none of the above.
     """
+    if isinstance(target, ByteSource):
+        return target
     name = describe(target)
     if storage_options and not is_url(target):
         raise TypeError(f"storage_options are for URLs; {name} is not one")

@@ -375,3 +375,35 @@ def test_a_url_without_fsspec_names_the_extra(monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "fsspec", None)  # import fsspec now fails
     with pytest.raises(ImportError, match=r"c3dxr\[remote\]"):
         c3dxr.open_dataset("s3://bucket/trial.c3d")
+
+
+def test_the_command_line_takes_urls(tmp_path, http, capsys) -> None:
+    import json
+
+    from c3dxr.cli import main
+
+    rows = [r for r in corpus_rows() if r["file"] == "c3d.org/sample01/Eb015pi.c3d"]
+    if not rows:
+        pytest.skip("corpus not available")
+    path = corpus_path(rows[0])
+    routes = _routes(path, tmp_path, http)
+    assert main(["info", "--json", str(path)]) == 0
+    expected = json.loads(capsys.readouterr().out)[0]
+    for name in ("zip URL", "HTTP URL"):
+        url = routes[name]
+        assert main(["info", "--json", url]) == 0, name
+        summary = json.loads(capsys.readouterr().out)[0]
+        assert summary.pop("file") == url
+        assert summary == {k: v for k, v in expected.items() if k != "file"}
+        assert main(["params", url, "-g", "POINT"]) == 0
+        assert "LABELS" in capsys.readouterr().out
+        assert main(["validate", url]) == 0
+        assert capsys.readouterr().out.startswith(f"{url}: OK")
+    assert main(["convert", routes["HTTP URL"], "-o", str(tmp_path / "converted.c3d")]) == 0
+    capsys.readouterr()
+    xr.testing.assert_identical(_open(tmp_path / "converted.c3d"), _open(path))
+    for route in routes.values():
+        if hasattr(route, "close"):
+            route.close()
+    assert main(["info", f"{http.url}/missing.c3d"]) == 1
+    assert "missing.c3d" in capsys.readouterr().err
