@@ -40,3 +40,20 @@ def test_benchmark_smoke_run(tmp_path: Path) -> None:
     report = json.loads((out / "benchmark.json").read_text())
     assert report["smoke"] and report["targets"]
     assert list(work.glob("*.c3d")) == [], "the generated files are removed after the run"
+
+
+def test_remote_benchmark_smoke_run(tmp_path: Path) -> None:
+    """benchmarks/remote.py runs (HTTP, and S3 where moto and s3fs are installed); its figures
+    are printed, not checked, but a whole load fetches at least the bytes it needs."""
+    pytest.importorskip("fsspec")
+    pytest.importorskip("aiohttp")
+    result = subprocess.run(
+        [sys.executable, str(SCRIPT.with_name("remote.py")), "--smoke", "--repeats", "1", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    assert result.returncode == 0, result.stderr[-4000:]
+    assert "fetched/needed" in result.stdout and "time / local" in result.stdout
+    report = json.loads((tmp_path / "remote.json").read_text())
+    assert report["http"]["full"]["fetched"] >= report["needed"]["full"]
