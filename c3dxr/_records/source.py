@@ -168,19 +168,20 @@ class MemoryBuffer(ByteSource):
 class MappedFile(ByteSource):
     """A local file, memory-mapped while open and identified by (device, inode, size, mtime).
 
-    Opening maps the file and records its identity; every read first checks (``fstat`` of the
-    open file) that the size and modification time are unchanged: a file truncated or rewritten
-    in place is refused before a page of it is touched.  A file replaced by a rename does not
+    Opening maps the file and records its identity; every read first checks that the mapped
+    file's size (``mmap.size()``, an ``fstat`` of the map's own descriptor) and, while the path
+    still names that file, its modification time are unchanged: a file truncated or rewritten in
+    place is refused before a page of it is touched.  A file replaced by a rename does not
     disturb a Dataset already open (the map holds the old file), and :meth:`close` lets it go, so
     the path can then be replaced on every system.  Closed or unpickled in another process, the
     source maps the path again at the next read and refuses it if it is no longer the same file.
+    The map is the only descriptor held open.
     """
 
     def __init__(self, path: str | os.PathLike[str], *, identity: tuple[int, int, int, int] | None = None) -> None:
         self.path = Path(os.path.abspath(path))  # absolute: a later chdir, or another process, finds it
         self.name = str(path)
         self._lock = threading.Lock()
-        self._fd: int | None = None
         self._map: mmap.mmap | None = None
         self._view: memoryview | None = None
         self.identity = identity
@@ -207,11 +208,10 @@ class MappedFile(ByteSource):
                     raise C3DError(f"{self.name}: the file changed since it was opened (size, inode or time differ)")
                 if info.st_size == 0:
                     raise C3DError(f"{self.name}: the file is empty")
-                self._map = mmap.mmap(fd, 0, access=mmap.ACCESS_READ)
-            except BaseException:
+                self._map = mmap.mmap(fd, 0, access=mmap.ACCESS_READ)  # holds a descriptor of its own
+            finally:
                 os.close(fd)
-                raise
-            self._fd, self.identity, self.size = fd, identity, info.st_size
+            self.identity, self.size = identity, info.st_size
             self._view = memoryview(self._map)
             return self._view
 
@@ -223,17 +223,19 @@ class MappedFile(ByteSource):
         C3DError
             Its size or modification time differ from those recorded at open.
         """
-        fd = self._fd
-        if fd is None or self.identity is None:
+        buffer, identity = self._map, self.identity
+        if buffer is None or identity is None:
             return
         try:
-            info = os.fstat(fd)
-        except OSError:  # closed meanwhile by another thread: the next read maps it again
+            size = buffer.size()  # the mapped file's size now, whatever the path names
+        except (OSError, ValueError):  # closed meanwhile by another thread: the next read maps it again
             return
-        if (info.st_size, info.st_mtime_ns) != self.identity[2:]:
-            raise C3DError(
-                f"{self.name}: the file changed since it was opened ({self.identity[2]} bytes then, {info.st_size} now)"
-            )
+        if size != identity[2]:
+            raise C3DError(f"{self.name}: the file changed since it was opened ({identity[2]} bytes then, {size} now)")
+        with contextlib.suppress(OSError):  # gone from the path: only its size can be checked
+            info = os.stat(self.path)
+            if (info.st_dev, info.st_ino) == identity[:2] and info.st_mtime_ns != identity[3]:
+                raise C3DError(f"{self.name}: the file changed since it was opened (it was written to in place)")
 
     def _fetch(self, offset: int, length: int) -> memoryview:
         view = self._open()
@@ -252,17 +254,16 @@ class MappedFile(ByteSource):
 
     def close(self) -> None:
         with self._lock:
-            view, buffer, fd = self._view, self._map, self._fd
-            self._view = self._map = self._fd = None
+            view, buffer = self._view, self._map
+            self._view = self._map = None
+        # Arrays may still view the frames (kept by a caller or a traceback): the map then
+        # closes when the last of them goes, and raising here would hide the real error.
         if view is not None:
-            view.release()
+            with contextlib.suppress(BufferError):
+                view.release()
         if buffer is not None:
-            # Arrays may still view the frames (kept by a caller or a traceback): the map then
-            # closes when the last of them goes, and raising here would hide the real error.
             with contextlib.suppress(BufferError):
                 buffer.close()
-        if fd is not None:
-            os.close(fd)
 
     def after_fork(self) -> None:
         """In a forked child: a fresh lock (a thread of the parent may have held this one)."""
@@ -276,7 +277,7 @@ def _mapped_again(path: str, name: str, identity: tuple[int, int, int, int], siz
     """A pickled :class:`MappedFile`, mapped again at its first read (and checked then)."""
     source = MappedFile.__new__(MappedFile)
     source.path, source.name, source.identity, source.size = Path(path), name, identity, size
-    source._lock, source._fd, source._map, source._view = threading.Lock(), None, None, None
+    source._lock, source._map, source._view = threading.Lock(), None, None
     threads.renew_after_fork(source)
     return source
 

@@ -142,7 +142,7 @@ def test_with_block_releases_every_kind(tmp_path, http) -> None:
     with c3dxr.open_dataset(path) as ds:
         first = ds.points.values
         frames = ds.points.variable._data.array.source.origin  # the file's ByteSource
-    assert frames._map is None and frames._fd is None
+    assert frames._map is None
     replacement = tmp_path / "other.c3d"
     replacement.write_bytes(corpus_path(rows[0]).read_bytes())
     os.replace(replacement, path)
