@@ -231,7 +231,7 @@ def test_open_trials_over_s3_on_a_two_worker_cluster(s3_bucket, tmp_path) -> Non
     expected = c3dxr.open_trials(folder).load().drop_vars("source")
     with (
         distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1"
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0", host="127.0.0.1"
         ) as cluster,
         distributed.Client(cluster),
     ):
