@@ -17,7 +17,8 @@ own way (docs/remote.md §2):
 Sources pickle as what they were opened from (an absolute path and its identity, a URL and its
 filesystem's options, the bytes), never as an open map or connection.  fsspec is imported only
 for a URL or an ``OpenFile``.
-Imports: the standard library, numpy-free, and the errors module only (never xarray).
+Imports: the standard library, the errors module and :mod:`.threads` only (fsspec inside
+functions; never numpy or xarray).
 """
 
 from __future__ import annotations

@@ -185,6 +185,11 @@ def test_http_selection_fetches_about_its_frames(big) -> None:
         server.served.reset()
         xr.testing.assert_identical(ds.load(), local.load())
         assert server.served.bytes_sent <= 1.05 * len(big)  # the whole file about once
+        server.served.reset()
+        server.files.update({f"/study/{k}.c3d": big for k in range(3)})
+        stack = c3dxr.open_trials([f"{server.url}/study/{k}.c3d" for k in range(3)], chunks={})
+        assert stack.sizes["trial"] == 3
+        assert server.served.bytes_sent <= 3 * (256 << 10)  # the heads only: no file downloaded
 
 
 @pytest.fixture(scope="module")
@@ -221,7 +226,7 @@ def test_open_trials_over_s3_on_a_two_worker_cluster(s3_bucket, tmp_path) -> Non
     rows = [r for r in corpus_rows() if r["file"].startswith("c3d.org/sample01/")][:3]
     if len(rows) < 3:
         pytest.skip("corpus not available")
-    fs, options, _ = s3_bucket
+    fs, options, served = s3_bucket
     folder = tmp_path / "study"
     folder.mkdir()
     for row in rows:
@@ -236,7 +241,9 @@ def test_open_trials_over_s3_on_a_two_worker_cluster(s3_bucket, tmp_path) -> Non
         distributed.Client(cluster),
     ):
         tasks = c3dxr.open_trials("s3://study/trials/*.c3d", storage_options=options, parallel=True)
+        served.reset()
         lazy = c3dxr.open_trials("s3://study/trials/*.c3d", storage_options=options, chunks={}, parallel=True)
+        assert served.bytes_sent <= 3 * (256 << 10)  # the stack is built from the heads: no file downloaded
         computed = lazy.compute()  # the chunks read on the workers, from the pickled URL and options
     assert list(tasks.source.values) == [f"s3://study/trials/{corpus_path(r).name}" for r in rows]
     xr.testing.assert_identical(tasks.drop_vars("source"), expected)
