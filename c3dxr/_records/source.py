@@ -6,8 +6,10 @@ into a :class:`ByteSource`: its size, and byte ranges read on demand.  Each kind
 own way (docs/remote.md §2):
 
 * a local path is memory-mapped at open, and identified (device, inode, size, modification
-  time); every read checks that the open file is still the one identified, so a file truncated
-  or rewritten in place gives a :class:`~c3dxr.C3DError` instead of wrong values or a SIGBUS;
+  time); every read checks, before it touches the map, that the file is still the one
+  identified, so a file truncated or rewritten in place gives a :class:`~c3dxr.C3DError`
+  instead of wrong values or a SIGBUS (a truncation in the moment a block is being copied is
+  not caught: docs/remote.md §5);
 * a buffer is kept as it is;
 * a seekable file object is read by ``seek`` and ``read`` (the caller keeps it open); a stream
   that cannot seek is read to its end once, at open;
@@ -82,7 +84,7 @@ def local_path(target: Any) -> str | None:
 def describe(target: Any) -> str:
     """A name for ``target`` in messages: its path, URL, or kind."""
     if isinstance(target, (str, os.PathLike)):
-        return os.fspath(target) if not isinstance(target, bytes) else "<bytes>"
+        return str(os.fspath(target))
     if is_fsspec_file(target):
         return str(target.full_name)
     if isinstance(target, (bytes, bytearray, memoryview)):
