@@ -71,7 +71,9 @@ def _routes(path: Path, tmp_path: Path, http: RangeServer) -> dict[str, object]:
     data = path.read_bytes()
     fs = fsspec.filesystem("memory")
     fs.pipe(f"/routes/{path.name}", data)
-    archive = tmp_path / "study.zip"
+    archive = (
+        tmp_path / f"study-{len(list(tmp_path.iterdir()))}.zip"
+    )  # a new one each time (fsspec caches the archive's filesystem)
     with zipfile.ZipFile(archive, "w", compression=zipfile.ZIP_DEFLATED) as z:
         z.writestr(f"trials/{path.name}", data)
     http.files[f"/{path.name}"] = data
