@@ -157,3 +157,29 @@ def test_a_fifo_named_c3d_is_refused_without_blocking(tmp_path) -> None:
     os.mkfifo(fifo)
     with pytest.raises(c3dxr.C3DError, match="not a regular file"):
         c3dxr.open_dataset(fifo)
+
+
+def test_truncated_during_a_load_is_refused_at_the_next_block(trial, monkeypatch) -> None:
+    """Another program cuts the file while a load decodes it block by block: the next block
+    refuses it (one thread, so that no block is being copied at the moment of the cut)."""
+    from c3dxr._model import lazy
+    from c3dxr._records import threads
+
+    path, _ = trial
+    monkeypatch.setattr(threads, "THREADS", 1)
+    monkeypatch.setattr(lazy, "BLOCK_BYTES", 50 * (4 * 4 * 5 + 4 * 2 * 3))  # 50 frames a block: 8 blocks
+    released = []
+    original = lazy.FrameSource.release
+
+    def cut_after_the_first(self, start, stop):
+        original(self, start, stop)
+        released.append((start, stop))
+        if len(released) == 1:
+            with open(path, "r+b") as f:
+                f.truncate(5000)
+
+    monkeypatch.setattr(lazy.FrameSource, "release", cut_after_the_first)
+    ds = c3dxr.open_dataset(path)
+    with pytest.raises(c3dxr.C3DError, match="changed since it was opened"):
+        ds.points.values  # noqa: B018
+    assert released == [(0, 50)]
