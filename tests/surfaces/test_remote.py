@@ -219,7 +219,9 @@ def test_s3_selection_fetches_about_its_frames(s3_bucket, big) -> None:
     assert needed <= served.bytes_sent <= 1.5 * needed
     xr.testing.assert_identical(part, local.isel(frame=slice(12_000, 12_200)).load())
     # the lazy arrays pickle as the URL and options: unpickled, they fetch their own range
-    again = pickle.loads(pickle.dumps(ds))
+    pickled = pickle.dumps(ds)
+    assert len(pickled) < len(big) / 100  # no data (the cache holds 576 kB of frames), no socket
+    again = pickle.loads(pickled)
     xr.testing.assert_identical(again.isel(frame=[5, 19_999]).load(), local.isel(frame=[5, 19_999]).load())
 
 
