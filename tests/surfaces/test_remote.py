@@ -220,7 +220,8 @@ def test_s3_selection_fetches_about_its_frames(s3_bucket, big) -> None:
     xr.testing.assert_identical(part, local.isel(frame=slice(12_000, 12_200)).load())
     # the lazy arrays pickle as the URL and options: unpickled, they fetch their own range
     pickled = pickle.dumps(ds)
-    assert len(pickled) < len(big) / 100  # no data (the cache holds 576 kB of frames), no socket
+    # the coordinates (time: 20 000 float64, 160 kB) and no data: the cache's 576 kB of frames stay behind
+    assert len(pickled) < 300_000
     again = pickle.loads(pickled)
     xr.testing.assert_identical(again.isel(frame=[5, 19_999]).load(), local.isel(frame=[5, 19_999]).load())
 
