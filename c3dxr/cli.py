@@ -375,8 +375,8 @@ def cmd_convert(args: argparse.Namespace) -> int:
 # -- convert: OpenSim (TRC in; TRC, MOT/STO out) ----------------------------------------------
 
 
-def _is_trc(path: Path) -> bool:
-    return path.suffix.lower() == ".trc"
+def _is_trc(path: Input) -> bool:
+    return isinstance(path, Path) and path.suffix.lower() == ".trc"  # a URL is read as C3D
 
 
 def _open_trc(path: Path, args: argparse.Namespace) -> tuple[xr.Dataset, list[str]]:
