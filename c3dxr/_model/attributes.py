@@ -70,15 +70,16 @@ def unique_labels(labels: Iterable[str], kind: str) -> list[str]:
 
     ``n`` is the 1-based position; the suffix scheme is pandas' for duplicate column names.
     """
-    labels = list(labels)
     out: list[str] = []
     seen: set[str] = set()
+    tried: dict[str, int] = {}  # suffixes already taken per base: repeats cost O(1) each, not O(n)
     for i, label in enumerate(labels):
         candidate = label if label else f"{kind}{i + 1}"
-        base, k = candidate, 0
+        base, k = candidate, tried.get(candidate, 0)
         while candidate in seen:
             k += 1
             candidate = f"{base}.{k}"
+        tried[base] = k
         seen.add(candidate)
         out.append(candidate)
     return out

@@ -33,6 +33,7 @@ from .attributes import (
     unique_labels,
 )
 from .lazy import FrameSource, lazy_variable
+from .rotation import rotation_variables
 
 
 def _fit(values: list[Any], count: int, fill: Any) -> list[Any]:
@@ -210,23 +211,14 @@ class _Builder:
     def _rotations(self) -> tuple[dict[str, Any], dict[str, Any]] | None:
         """``rotations`` (frame, rotation_subsample, segment, row, column): the 4x4 local-to-lab
         transforms of the ROTATION section, and ``rotation_reliability``; segments by
-        ROTATION:LABELS.  Read at open (the section is small next to the data)."""
+        ROTATION:LABELS.  Lazy like the other variables; frames a short section lacks are NaN."""
         rotation = self.c3d.rotations
         if rotation is None:
             return None
-        matrices, reliability = rotation.decode(self.c3d.source.read(rotation.offset, rotation.byte_count))
-        n_frames = self.c3d.data.frame_count
-        if rotation.frame_count < n_frames:  # a short section: the missing frames are NaN
-            pad = n_frames - rotation.frame_count
-            matrices = np.concatenate([matrices, np.full((pad, *matrices.shape[1:]), np.nan, np.float32)])
-            reliability = np.concatenate([reliability, np.full((pad, *reliability.shape[1:]), np.nan, np.float32)])
+        variables = rotation_variables(self.c3d.source, rotation, self.c3d.data.frame_count)
         labels = self.per_item("ROTATION", "LABELS", rotation.segments, "segment", "")
         descriptions = self.per_item("ROTATION", "DESCRIPTIONS", rotation.segments, "segment_description", "")
         self.consume("ROTATION", ["USED", "DATA_START"], "segment")
-        variables = {
-            "rotations": (("frame", "rotation_subsample", "segment", "row", "column"), matrices),
-            "rotation_reliability": (("frame", "rotation_subsample", "segment"), reliability),
-        }
         coords = {
             "segment": ("segment", _string_coord(unique_labels(labels, "segment"))),
             "segment_description": ("segment", _string_coord(descriptions)),
@@ -292,6 +284,7 @@ class _Builder:
         section = self.c3d.parameters
         groups = {g.id: g.name for g in section.groups()}
         attrs: dict[str, Any] = {}
+        repeats: dict[str, int] = {}  # how many of a GROUP:NAME came before: repeats cost O(1) each
         records: list[dict[str, Any]] = []
         for record in section.records:
             if isinstance(record, Group):
@@ -312,11 +305,12 @@ class _Builder:
             if coordinate is not None:
                 entry["coordinate"] = coordinate
             else:
-                key = f"{group}:{record.name}"
-                k = 1
+                base = key = f"{group}:{record.name}"
+                k = repeats.get(base, 1)
                 while key in attrs:
                     k += 1
-                    key = f"{group}:{record.name}#{k}"
+                    key = f"{base}#{k}"
+                repeats[base] = k
                 attrs[key] = attribute_value(record, (group, record.name) in UNSIGNED_PARAMETERS)
                 entry["attribute"] = key
             records.append(entry)

@@ -101,11 +101,18 @@ def value_dtype(type_: int, processor: Processor) -> np.dtype:
     return {BYTE: np.dtype("i1"), INT: processor.int16, FLOAT: processor.float_word}[type_]
 
 
-def _decode_value(data: bytes, type_: int, dims: tuple[int, ...], processor: Processor) -> np.ndarray:
+def _decode_value(data: bytes, type_: int, dims: tuple[int, ...], processor: Processor, limit: int) -> np.ndarray:
+    """The value of a record stored in ``data``; ``limit`` bounds the strings of a char array
+    whose stored length is 0 (they take no byte, so nothing else bounds their count)."""
     if type_ == CHAR:
         length, shape = (dims[0], dims[1:]) if dims else (1, ())
         count = int(np.prod(shape, dtype=np.int64))
         if length == 0:
+            if count > limit:
+                raise C3DError(
+                    f"dimensions {dims} declare {count} empty strings, more than the {limit} bytes of the "
+                    "parameter section"
+                )
             return np.full(shape, b"", dtype=object)
         raw = np.frombuffer(data, dtype=f"V{length}", count=count)
         strings = np.empty(count, dtype=object)
@@ -199,7 +206,10 @@ def _decode_record(cur: _Cursor, pos: int, errors: ErrorPolicy) -> tuple[Group |
         raw = cur.bytes(value_pos, nbytes, f"value of {where}")
         desc_len = cur.uint8(value_pos + nbytes, f"description length of {where}")
         desc = cur.bytes(value_pos + nbytes + 1, desc_len, f"description of {where}")
-        value = _decode_value(raw, type_, dims, cur.processor)
+        try:
+            value = _decode_value(raw, type_, dims, cur.processor, len(cur.data))
+        except C3DError as exc:
+            raise C3DError(f"{cur.where}: parameter {where}: {exc}") from None
         record = Parameter(group_id, name, type_, dims, value, name_len < 0, decode_text(desc))
         size = 2 + 2 + ndims + nbytes + 1 + desc_len
     return record, offset, size, offset_pos, where

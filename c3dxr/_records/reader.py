@@ -185,6 +185,15 @@ class C3DFile:
             return int(round(float(first))) if np.isfinite(first) and first >= 0 else None
         return int(np.int8(first).view(np.uint8))
 
+    def _used(self, group: str) -> int | None:
+        """GROUP:USED as a count, or None when missing or beyond the 65535 a count can be (a
+        float can say more: 3e8 channels in a small file would size arrays by it)."""
+        used = self.count(group, "USED")
+        if used is not None and used > 0xFFFF:
+            report(self.errors, f"{self.name}: {group}:USED is {used}, more than a count holds (65535); ignored")
+            return None
+        return used
+
     def real(self, group: str, name: str) -> float | None:
         p = self.parameter(group, name)
         if p is None or p.type == CHAR or p.value.size == 0:
@@ -239,7 +248,7 @@ class C3DFile:
             )
 
         # analog channels and subsamples
-        channels = self.count("ANALOG", "USED")
+        channels = self._used("ANALOG")
         if channels is None:
             channels = h.analog_count // h.analog_per_frame if h.analog_per_frame else 0
             if channels:
@@ -274,7 +283,7 @@ class C3DFile:
             )
 
         # point count and storage
-        points = self.count("POINT", "USED")
+        points = self._used("POINT")
         if points is None:
             points = h.point_count
             if self.parameter("POINT", "USED") is None and self.parameters.group("POINT") is not None:
@@ -356,26 +365,67 @@ class C3DFile:
         )
 
     def _describe_rotations(self) -> RotationDescription | None:
-        """The ROTATION section, when ROTATION:USED and DATA_START say there is one."""
-        segments, block = self.count("ROTATION", "USED"), self.count("ROTATION", "DATA_START")
+        """The ROTATION section (docs/format.md §7.7), when ROTATION:USED and DATA_START say there
+        is one, checked like the data section: counts of at most 65535, a whole RATE / POINT:RATE
+        ratio, a start block past the parameter section.  Frames the section lacks read as NaN,
+        as long as that padding is no larger than the file; otherwise the section is dropped
+        (its parameters stay)."""
+        name = self.name
+        segments, block = self._used("ROTATION"), self.count("ROTATION", "DATA_START")
         if not segments or not block:
             return None
-        subsamples = self.count("ROTATION", "RATIO")
-        rate = self.real("ROTATION", "RATE")
-        if not subsamples and rate and self.data.point_rate > 0:
-            subsamples = int(round(rate / self.data.point_rate))
-        subsamples = max(subsamples or 1, 1)
         offset = self.base + (block - 1) * BLOCK
-        record = RotationDescription(self.processor, offset, 0, subsamples, segments).dtype.itemsize
+        if offset < self.parameter_offset + BLOCK:
+            report(
+                self.errors, f"{name}: ROTATION:DATA_START {block} lies in the header or parameters; rotations dropped"
+            )
+            return None
+        data_end = self.data.data_offset + self.data.frame_count * self.data.layout.frame_bytes
+        if self.data.data_offset <= offset < data_end:
+            report(
+                self.errors,
+                f"{name}: ROTATION:DATA_START {block} (byte {offset}) lies in the data section (bytes "
+                f"{self.data.data_offset}-{data_end}); rotations dropped",
+            )
+            return None
+        subsamples = self.count("ROTATION", "RATIO")
+        if subsamples is not None and subsamples > 0xFFFF:
+            report(self.errors, f"{name}: ROTATION:RATIO is {subsamples}, more than a count holds; using 1")
+            subsamples = 1
+        rate = self.real("ROTATION", "RATE")
+        if not subsamples and rate is not None and self.data.point_rate > 0:
+            ratio = rate / self.data.point_rate if np.isfinite(rate) else np.nan
+            if np.isfinite(ratio) and 1 <= round(ratio) <= 0xFFFF and abs(ratio - round(ratio)) <= 1e-3 * ratio:
+                subsamples = int(round(ratio))
+            else:
+                report(
+                    self.errors,
+                    f"{name}: ROTATION:RATE / POINT:RATE = {ratio:g} is not a whole number from 1 to 65535; using 1",
+                )
+        subsamples = max(subsamples or 1, 1)
+        record = subsamples * segments * 17 * self.processor.float_word.itemsize
+        if record > np.iinfo(np.int32).max:  # numpy's limit for one record, and more than any file holds
+            report(
+                self.errors,
+                f"{name}: ROTATION frames of {record} bytes are more than any file holds; rotations dropped",
+            )
+            return None
         available = max(self.size - offset, 0) // record
         frames = self.data.frame_count
         if frames > available:
+            padding = (frames - available) * record
+            if padding > self.size:
+                report(
+                    self.errors,
+                    f"{name}: the ROTATION section (from byte {offset}, {record} bytes a frame) holds {available} "
+                    f"of {frames} frames; padding the rest would take {padding} bytes, more than the file: rotations dropped",
+                )
+                return None
             report(
                 self.errors,
-                f"{self.name}: the ROTATION section (from byte {offset}) holds {available} of {frames} frames; keeping those",
+                f"{name}: the ROTATION section (from byte {offset}) holds {available} of {frames} frames; the rest are NaN",
             )
-            frames = available
-        return RotationDescription(self.processor, offset, frames, subsamples, segments)
+        return RotationDescription(self.processor, offset, min(frames, available), subsamples, segments)
 
     def _trial_field(self, name: str) -> int | None:
         p = self.parameter("TRIAL", name)

@@ -15,7 +15,7 @@ from .processor import Processor
 
 @dataclass
 class RotationDescription:
-    """The ROTATION data section (C-Motion, guide §7.7): per frame, ``subsamples`` x ``segments``
+    """The ROTATION data section (C-Motion, docs/format.md §7.7): per frame, ``subsamples`` x ``segments``
     records of 17 floats, a 4x4 local-to-lab transform stored column-major and a reliability."""
 
     processor: Processor
@@ -29,18 +29,22 @@ class RotationDescription:
         return np.dtype((self.processor.float_word, (self.subsamples, self.segments, 17)))
 
     @property
-    def byte_count(self) -> int:
-        """Bytes of the section's frames (from ``offset``)."""
-        return self.frame_count * self.dtype.itemsize
+    def frame_bytes(self) -> int:
+        return self.dtype.itemsize
 
-    def decode(self, section: bytes | memoryview) -> tuple[np.ndarray, np.ndarray]:
-        """(transforms (frame, subsample, segment, row, column), reliability (frame, subsample, segment))
-        from the ``byte_count`` bytes of the section."""
-        raw = np.frombuffer(section, dtype=self.dtype, count=self.frame_count)
-        values = self.processor.decode_float(raw)
+    def span(self, start: int, stop: int) -> tuple[int, int]:
+        """(file offset, byte count) of stored frames ``start:stop``, clipped to the stored ones."""
+        start, stop = min(max(start, 0), self.frame_count), min(max(stop, 0), self.frame_count)
+        return self.offset + start * self.frame_bytes, max(stop - start, 0) * self.frame_bytes
+
+    def decode(self, raw: bytes | memoryview) -> tuple[np.ndarray, np.ndarray]:
+        """Whole stored frames (the bytes of :meth:`span`) as (transforms (frame, subsample,
+        segment, row, column), reliability (frame, subsample, segment)), float32."""
+        words = np.frombuffer(raw, dtype=self.dtype, count=len(raw) // self.frame_bytes)
+        values = self.processor.decode_float(words)
         shape = values.shape[:-1]
         matrices = values[..., :16].reshape(*shape, 4, 4).swapaxes(-1, -2)  # column-major in the file
-        return np.ascontiguousarray(matrices), values[..., 16].copy()
+        return np.ascontiguousarray(matrices, dtype=np.float32), values[..., 16].astype(np.float32)
 
 
 def encode_rotations(matrices: np.ndarray, reliability: np.ndarray, processor: Processor) -> np.ndarray:
