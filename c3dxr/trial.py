@@ -2,20 +2,36 @@
 
 from __future__ import annotations
 
+import functools
 import os
-from collections.abc import Sequence
+import stat
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 import xarray as xr
 
 from ._records.source import is_url, needs_fsspec
 from .api import open_dataset
-from .error import ErrorPolicy
+from .error import C3DError, ErrorPolicy
 
 # Per-file dimensions whose entries mean different things in each trial: left out.
 PER_FILE_DIMS = ("event", "header_event")
+ALIGNED_DIMS = ("frame", "point", "subsample", "channel")  # joined by label: the outer join pads them
+FILL_VALUES: dict[str, Any] = {  # what a trial lacks reads as
+    "camera_masks": 0,
+    "points": np.nan,
+    "residuals": np.nan,
+    "analogs": np.nan,
+    "units": "",
+    "point_type": "",
+    "point_units": "",
+}
+STACK_BASE = 256 << 20  # bytes an eager stack may always take ...
+STACK_FACTOR = 16  # ... plus this many times the bytes its trials hold
+CHUNK_BYTES = 64 << 20  # bytes per chunk of the padding that stands for a variable a trial lacks
 
 
 def as_trial(ds: xr.Dataset) -> xr.Dataset:
@@ -89,6 +105,10 @@ def open_trials(
         datasets = list(dask.compute(*[dask.delayed(task)(f) for f in files]))
     else:
         datasets = [one(f) for f in files]
+    if chunks is None:
+        _check_stack_size(datasets)
+    else:
+        datasets = _aligned_lazily(datasets)
     return xr.combine_nested(
         datasets,
         concat_dim="trial",
@@ -96,17 +116,92 @@ def open_trials(
         coords="different",
         data_vars="all",
         compat="equals",
-        fill_value={
-            "camera_masks": 0,
-            "points": np.nan,
-            "residuals": np.nan,
-            "analogs": np.nan,
-            "units": "",
-            "point_type": "",
-            "point_units": "",
-        },
+        fill_value=FILL_VALUES,
         combine_attrs=_common_attrs,
     )
+
+
+def _union(datasets: list[xr.Dataset]) -> dict[str, pd.Index]:
+    """The index of each aligned dimension over all trials (as the outer join makes it)."""
+    out: dict[str, pd.Index] = {}
+    for dim in ALIGNED_DIMS:
+        indexes = [ds.indexes[dim] for ds in datasets if dim in ds.indexes]
+        if indexes:
+            out[dim] = functools.reduce(lambda a, b: a.union(b), indexes)
+    return out
+
+
+def _stored_bytes(sizes: Mapping[Any, int]) -> int:
+    """Bytes of the four data variables of a trial of these sizes (float32 points, residuals,
+    analogs; uint8 camera masks)."""
+    frames, points = sizes.get("frame", 0), sizes.get("point", 0)
+    return frames * (points * (3 * 4 + 4 + 1) + sizes.get("subsample", 0) * sizes.get("channel", 0) * 4)
+
+
+def _check_stack_size(datasets: list[xr.Dataset]) -> None:
+    """Refuse an eager stack out of proportion to the trials: every trial is padded to the
+    longest and to all labels, so a short file declaring many frames next to one with many
+    points would ask for the product of the two."""
+    union = {dim: len(index) for dim, index in _union(datasets).items()}
+    stack = len(datasets) * _stored_bytes(union)
+    held = sum(_stored_bytes(ds.sizes) for ds in datasets)
+    if stack > STACK_BASE + STACK_FACTOR * held:
+        raise C3DError(
+            f"the aligned stack of {len(datasets)} trials would take {stack / 2**20:.0f} MiB for the "
+            f"{held / 2**20:.0f} MiB they hold ({union.get('frame', 0)} frames x {union.get('point', 0)} points "
+            f"x {union.get('channel', 0)} channels each); pass chunks={{}} to build it lazily"
+        )
+
+
+def _aligned_lazily(datasets: list[xr.Dataset]) -> list[xr.Dataset]:
+    """The trials reindexed to the labels and frames of all of them, every data variable a dask
+    array that costs only what is read: xarray's reindex of a dask array builds a mask the size
+    of the result, and of a variable with no element (numpy: dask cannot chunk it) the whole
+    padded array."""
+    union = _union(datasets)
+    out = []
+    for ds in datasets:
+        padded = {
+            name: _padded(ds, ds[name].variable, union, FILL_VALUES.get(str(name), np.nan)) for name in ds.data_vars
+        }
+        rest = ds.drop_vars(list(ds.data_vars))
+        rest = rest.reindex({d: union[d] for d in union if d in rest.dims}, fill_value=FILL_VALUES)
+        out.append(rest.assign(padded))
+    return out
+
+
+def _padded(ds: xr.Dataset, var: xr.Variable, union: dict[str, pd.Index], fill: Any) -> xr.Variable:
+    """``var`` as a dask array along the union of each aligned dimension: its own entries, and a
+    block of ``fill`` per run of labels it lacks: lazy, no mask."""
+    import dask.array as da
+
+    data = var.data
+    if not isinstance(data, da.Array):
+        per_frame = max(1, int(np.prod(var.shape[1:], dtype=np.int64)) * var.dtype.itemsize)
+        frames = max(1, min(var.shape[0] if var.shape else 1, CHUNK_BYTES // per_frame))
+        data = da.from_array(np.asarray(data), chunks=(frames, *(max(n, 1) for n in var.shape[1:])))
+    for axis, dim in enumerate(var.dims):
+        if dim not in union or ds.indexes[dim].equals(union[dim]):
+            continue
+        positions = ds.indexes[dim].get_indexer(union[dim])
+        present = positions >= 0
+        if not np.array_equal(positions[present], np.arange(len(ds.indexes[dim]))):
+            data = da.take(data, positions[present], axis=axis)  # the trial's own entries in the union's order
+        pieces, at = [], 0
+        # runs of present and missing entries: the missing ones are blocks of fill
+        edges = np.flatnonzero(np.diff(present.astype(np.int8))) + 1
+        for low, high in zip(np.r_[0, edges], np.r_[edges, len(present)], strict=True):
+            if present[low]:
+                pieces.append(data[(slice(None),) * axis + (slice(at, at + high - low),)])
+                at += high - low
+            else:
+                shape = tuple(high - low if k == axis else n for k, n in enumerate(data.shape))
+                across = int(np.prod([n for k, n in enumerate(shape) if k != axis], dtype=np.int64))
+                along = max(1, CHUNK_BYTES // max(1, across * var.dtype.itemsize))
+                chunks = tuple(min(n, along) if k == axis else max(n, 1) for k, n in enumerate(shape))
+                pieces.append(da.full(shape, fill, dtype=var.dtype, chunks=chunks))
+        data = da.concatenate(pieces, axis=axis) if pieces else data
+    return xr.Variable(var.dims, data, var.attrs, var.encoding)
 
 
 def _common_attrs(attrs: list[dict[str, Any]], context: Any = None) -> dict[str, Any]:
@@ -135,14 +230,25 @@ def _remote_files(url: str, storage_options: dict[str, Any] | None) -> list[Any]
 
 
 def _files(paths: str | os.PathLike[str] | Sequence[Any]) -> list[Any]:
+    """The files to open: a folder's or a pattern's regular ``*.c3d`` files only (a FIFO or a
+    device of that name would block the reading, or never end); a list as given."""
     if isinstance(paths, (str, os.PathLike)):
         path = Path(paths)
         if path.is_dir():
-            return sorted(str(p) for p in path.iterdir() if p.suffix.lower() == ".c3d")
+            return sorted(str(p) for p in path.iterdir() if p.suffix.lower() == ".c3d" and _regular(p))
         if path.exists():
             return [str(path)]
         return sorted(
             str(p)
             for p in Path(path.anchor or ".").glob(str(path.relative_to(path.anchor)) if path.anchor else str(path))
+            if _regular(p)
         )
     return [p if is_url(p) or not isinstance(p, (str, os.PathLike)) else str(p) for p in paths]
+
+
+def _regular(path: Path) -> bool:
+    """Whether ``path`` is (or links to) a regular file: checked without opening it."""
+    try:
+        return stat.S_ISREG(path.stat().st_mode)
+    except OSError:
+        return False
