@@ -19,6 +19,7 @@ from .error import C3DError, C3DWarning
 
 if TYPE_CHECKING:
     from . import opensim
+    from ._records.writer import remove_stale_temporaries
     from .analysis import event, forceplate, gap, resample, table
     from .api import open_dataset, to_c3d
     from .opensim import open_mot, open_sto, open_trc
@@ -33,6 +34,7 @@ except PackageNotFoundError:  # running from a source tree that is not installed
 _LAZY = {
     "open_dataset": ("c3dxr.api", "open_dataset"),
     "to_c3d": ("c3dxr.api", "to_c3d"),
+    "remove_stale_temporaries": ("c3dxr._records.writer", "remove_stale_temporaries"),
     "open_trials": ("c3dxr.trial", "open_trials"),
     "event": ("c3dxr.analysis.event", None),
     "forceplate": ("c3dxr.analysis.forceplate", None),
@@ -77,6 +79,7 @@ __all__ = [
     "open_trc",
     "open_trials",
     "opensim",
+    "remove_stale_temporaries",
     "resample",
     "table",
     "to_c3d",

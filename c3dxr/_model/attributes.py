@@ -160,7 +160,7 @@ def numbers_value(
     n = flat.size
     if dims is not None and int(np.prod(dims, dtype=np.int64)) == n:
         shape = tuple(dims)
-    elif dims and len(dims) >= 2 and n % int(np.prod(dims[:-1], dtype=np.int64)) == 0:
+    elif dims and len(dims) >= 2 and 0 not in dims[:-1] and n % int(np.prod(dims[:-1], dtype=np.int64)) == 0:
         shape = (*dims[:-1], n // int(np.prod(dims[:-1], dtype=np.int64)))
     else:
         shape = () if n == 1 and not vector else (n,)

@@ -117,10 +117,87 @@ def _layout(ds: xr.Dataset) -> dict[str, Any]:
         return {"section": {"first_byte": 1, "second_byte": 0x50}, "records": []}
     try:
         layout = json.loads(raw)
-        layout["records"], layout["section"]  # noqa: B018 - both keys must exist
-    except (TypeError, ValueError, KeyError) as exc:
-        raise C3DError(f"attribute {LAYOUT_ATTR} is not the JSON layout c3dxr writes: {exc}") from exc
+        section, records = layout["section"], layout["records"]
+        if not isinstance(records, list) or set(section) != {"first_byte", "second_byte"}:
+            raise TypeError("records must be a list, section hold first_byte and second_byte")
+        for byte in section.values():
+            _check_int(byte, 0, 255, "a section byte")
+        for entry in records:
+            _check_entry(entry)
+    except (TypeError, ValueError, KeyError, AttributeError) as exc:
+        raise C3DError(f"attribute {LAYOUT_ATTR} is not the JSON layout c3dxr writes: {exc!r}") from exc
     return layout
+
+
+def _check_int(value: Any, low: int, high: int, what: str) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ValueError(f"{what} must be a whole number from {low} to {high}, not {value!r}")
+
+
+def _check_entry(entry: dict[str, Any]) -> None:
+    """One record of the layout: its keys and their types (ValueError / KeyError / TypeError)."""
+    if not isinstance(entry.get("locked"), bool) or not isinstance(entry.get("description"), str):
+        raise ValueError(f"record {entry!r} needs a bool locked and a str description")
+    if "group" in entry:
+        _check_int(entry["id"], 1, 127, "a group id")
+        if not isinstance(entry["group"], str):
+            raise TypeError(f"group name {entry['group']!r} is not a str")
+        return
+    _check_int(entry["group_id"], -128, 127, "a group id")
+    if entry["type"] not in (CHAR, BYTE, INT, FLOAT):
+        raise ValueError(f"type {entry['type']!r} is not a C3D type code (-1, 1, 2, 4)")
+    if not isinstance(entry["parameter"], str) or not isinstance(entry["dims"], list) or len(entry["dims"]) > 7:
+        raise TypeError(f"record {entry!r} needs a str parameter and at most 7 dims")
+    for d in entry["dims"]:
+        _check_int(d, 0, 255, "a dimension")
+    if not isinstance(entry.get("attribute", ""), str) or not isinstance(entry.get("coordinate", ""), str):
+        raise TypeError(f"record {entry!r}: attribute and coordinate are names")
+
+
+HEADER_FIELDS = {  # c3d_header: the header words no parameter holds, and their ranges
+    "max_gap": (0, 0xFFFF),
+    "label_range_key": (0, 0xFFFF),
+    "label_range_block": (0, 0xFFFF),
+    "event_label_key": (0, 0xFFFF),
+}
+
+
+def _header_fields(ds: xr.Dataset) -> dict[str, Any]:
+    """The ``c3d_header`` attribute, checked: a JSON object of the header words above, the
+    reserved bytes as hex, and the scale and rate of a file without POINT:SCALE / POINT:RATE."""
+    raw = ds.attrs.get(HEADER_ATTR, "{}")
+    try:
+        fields = json.loads(raw)
+        if not isinstance(fields, dict):
+            raise TypeError("not a JSON object")
+        for name, value in fields.items():
+            if name in HEADER_FIELDS:
+                _check_int(value, *HEADER_FIELDS[name], name)
+            elif name == "reserved":
+                if len(bytes.fromhex(value)) != len(Header().reserved):
+                    raise ValueError(f"reserved must be {len(Header().reserved)} bytes of hex")
+            elif name in ("scale", "frame_rate"):
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise TypeError(f"{name} must be a number, not {value!r}")
+            else:
+                raise KeyError(f"unknown field {name!r}")
+    except (TypeError, ValueError, KeyError) as exc:
+        raise C3DError(f"attribute {HEADER_ATTR} is not the JSON c3dxr writes: {exc!r}") from exc
+    return fields
+
+
+def _scalar(value: Any, key: str) -> float:
+    """A number attribute (POINT:RATE, POINT:SCALE, ANALOG:GEN_SCALE, …) as a float."""
+    array = np.asarray(value)
+    if array.size != 1 or array.dtype.kind not in "iuf":
+        raise C3DError(f"{key}: {value!r} is not a single number")
+    return float(array.reshape(()))
+
+
+def _gen_scale(value: Any) -> float:
+    """ANALOG:GEN_SCALE as the reader uses it: 1 when missing, 0 or not finite (docs/format.md §6.6)."""
+    gen_scale = 1.0 if value is None else _scalar(value, "ANALOG:GEN_SCALE")
+    return gen_scale if np.isfinite(gen_scale) and gen_scale != 0 else 1.0
 
 
 def _strings(ds: xr.Dataset, name: str, dim: str, fill: str = "") -> list[str]:
@@ -165,11 +242,13 @@ class _Encoder:
         self.layout = _layout(ds)
         self.section = _Section()
         self.from_scratch = LAYOUT_ATTR not in ds.attrs
-        self.header_fields: dict[str, Any] = json.loads(ds.attrs.get(HEADER_ATTR, "{}"))
+        self.header_fields = _header_fields(ds)
         self.n_frames = ds.sizes.get("frame", 0)
         self.n_points = ds.sizes.get("point", 0)
         self.n_sub = ds.sizes.get("subsample", 1)
         self.n_channels = ds.sizes.get("channel", 0)
+        if not 1 <= self.n_sub <= 0xFFFF:  # header word 10 is 16-bit; a frame holds at least one sample
+            raise C3DError(f"dimension subsample has length {self.n_sub}; a C3D frame holds 1 to 65535 analog samples")
 
     # -- data -----------------------------------------------------------------------------
 
@@ -179,7 +258,25 @@ class _Encoder:
         var = self.ds.variables[name]  # the Variable: a DataArray would rebuild every coordinate
         if set(var.dims) != set(dims):
             raise C3DError(f"variable {name} has dims {var.dims}; c3dxr writes {dims}")
-        return np.asarray(var.transpose(*dims).values)
+        values = np.asarray(var.transpose(*dims).values)
+        for axis, dim in enumerate(dims):
+            order = self._order(dim)
+            if order is not None:
+                values = np.take(values, order, axis=axis)
+        return values
+
+    def _order(self, dim: str) -> np.ndarray | None:
+        """Positions that put ``axis`` in x, y, z order, or ``subsample`` in 0..n-1 order, by their
+        labels (None when already in order or unlabelled): the file's order is the labels'."""
+        if dim not in ("axis", "subsample") or dim not in self.ds.coords:
+            return None
+        labels = self.ds.variables[dim].values
+        wanted: np.ndarray = np.array(["x", "y", "z"]) if dim == "axis" else np.arange(len(labels))
+        if sorted(map(str, labels)) != sorted(map(str, wanted)):
+            shown = ", ".join(map(str, labels[:8]))
+            raise C3DError(f"{dim} labels are {shown}; a C3D file stores {dim} {', '.join(map(str, wanted[:8]))}")
+        order = np.array([list(map(str, labels)).index(str(w)) for w in wanted])
+        return None if np.array_equal(order, np.arange(len(order))) else order
 
     def point_data(self) -> PointData:
         f, p = self.n_frames, self.n_points
@@ -196,14 +293,23 @@ class _Encoder:
 
     def analogs(self) -> np.ndarray:
         shape = (self.n_frames, self.n_sub, self.n_channels)
-        return _floating(self._array("analogs", ("frame", "subsample", "channel"), shape, 0.0))
+        values = _floating(self._array("analogs", ("frame", "subsample", "channel"), shape, 0.0))
+        if not self.is_float and values.size and not np.isfinite(values).all():
+            channels = np.flatnonzero(~np.isfinite(values).all(axis=(0, 1)))
+            names = ", ".join(_strings(self.ds, "channel", "channel")[i] for i in channels[:5])
+            raise C3DError(
+                f"analogs of channel(s) {names} hold NaN or infinite samples, which integer storage "
+                "cannot hold; write with storage='float', or fill them"
+            )
+        return values
 
     # -- scales ---------------------------------------------------------------------------
 
     def point_scale(self, points: PointData) -> float:
         """POINT:SCALE: the Dataset's when it suits the storage, else max|value| / 32000."""
         stored = self.ds.attrs.get("POINT:SCALE", self.header_fields.get("scale"))
-        magnitude = abs(float(stored)) if stored is not None and np.isfinite(stored) else 0.0
+        value = None if stored is None else _scalar(stored, "POINT:SCALE")
+        magnitude = abs(value) if value is not None and np.isfinite(value) else 0.0
         # float storage keeps any positive scale; integer storage too, unless fitting the scales
         if magnitude == 0 or not self.is_float and self.fit_scales:
             largest = float(_largest(points.points))
@@ -220,9 +326,14 @@ class _Encoder:
         given = self._has_channel_numbers("channel_scale")
         scale = self._channel_numbers("channel_scale", 1.0)
         offset = self._channel_numbers("channel_offset", 0.0)
-        factor = (scale * gen_scale).astype(np.float32).astype(np.float64)
-        usable = given and bool(np.isfinite(factor).all() and (factor != 0).all() and np.isfinite(offset).all())
-        if self.is_float or n == 0 or usable and not self.fit_scales:
+        with np.errstate(over="ignore", invalid="ignore"):
+            factor = (scale * gen_scale).astype(np.float32).astype(np.float64)
+        broken = ~np.isfinite(factor) | ~np.isfinite(offset)  # would read back NaN: replaced
+        usable = given and bool(not broken.any() and (factor != 0).all())
+        if self.is_float or n == 0:
+            scale[broken], offset[broken] = 1.0 / gen_scale, 0.0  # float storage holds any value at factor 1
+            return scale, offset
+        if usable and not self.fit_scales:
             return scale, offset
         low, high = (0, 65535) if unsigned else (-32768, 32767)
         # the stored range per channel follows from the value range: (v / factor + offset) is monotonic
@@ -235,6 +346,7 @@ class _Encoder:
         zero = factor == 0  # every sample decodes to 0 whatever is stored: fine when all are 0
         fits = np.isfinite(ends).all(axis=0) & (ends.min(axis=0) >= low) & (ends.max(axis=0) <= high)
         fits = np.where(zero, (least == 0) & (most == 0), fits) | empty
+        fits &= ~broken
         largest = np.maximum(np.abs(least), np.abs(most))
         refit = ~fits if given else np.ones(n, dtype=bool)
         offset[refit] = 32768.0 if unsigned else 0.0
@@ -363,12 +475,12 @@ class _Encoder:
         points = self.point_data()
         analogs = self.analogs()
         self.copy_layout()
-        rate = self.point_rate()
+        first, step = self.frame_numbers()
+        rate = self.point_rate() / step
+        if not np.isfinite(np.float32(rate * self.n_sub)):
+            raise C3DError(f"POINT:RATE {rate:g} Hz x {self.n_sub} subsamples overflows the float32 ANALOG:RATE")
         scale = self.point_scale(points)
-        first = int(ds["frame"].values[0]) if "frame" in ds.coords and self.n_frames else 1
         last = first + self.n_frames - 1
-        if first < 0:
-            raise C3DError(f"frame numbers start at {first}; C3D frame numbers are not negative")
         long = self.n_frames > 65535 or last > 65535
 
         has_points, has_channels = self.n_points > 0, self.n_channels > 0
@@ -392,7 +504,7 @@ class _Encoder:
             units = ds["points"].attrs.get("units", "mm") if "points" in ds else "mm"
             self.put_strings("POINT", "UNITS", [str(units)], vector=False)
 
-        gen_scale = float(ds.attrs.get("ANALOG:GEN_SCALE", 1.0)) or 1.0
+        gen_scale = _gen_scale(ds.attrs.get("ANALOG:GEN_SCALE"))
         unsigned = str(ds.attrs.get("ANALOG:FORMAT", "")).strip().upper() == "UNSIGNED"
         analog_scale, analog_offset = self.analog_scaling(analogs, gen_scale, unsigned)
         if self.wants("ANALOG", "USED", has_channels and "ANALOG" in self.section.ids):
@@ -491,18 +603,56 @@ class _Encoder:
         self.put_list("ROTATION", "DESCRIPTIONS", _strings(ds, "segment_description", "segment"))
         return encode_rotations(matrices, reliability, self.processor)
 
+    def frame_numbers(self) -> tuple[int, int]:
+        """(first frame number to write, step between the Dataset's frames).  A file's frames
+        are consecutive: frames taken every ``step`` (``ds.isel(frame=slice(None, None, 2))``)
+        are written at 1/step of the rate, numbered so that every frame keeps its time;
+        descending, repeated or unevenly spaced frame numbers are refused."""
+        if "frame" not in self.ds.coords or not self.n_frames:
+            return 1, 1
+        numbers = np.asarray(self.ds["frame"].values)
+        if numbers.dtype.kind not in "iu":
+            raise C3DError(f"frame numbers must be whole numbers, not {numbers.dtype}")
+        first = int(numbers[0])
+        if first < 0:
+            raise C3DError(f"frame numbers start at {first}; C3D frame numbers are not negative")
+        steps = np.unique(np.diff(numbers))
+        if len(steps) > 1 or len(steps) and steps[0] <= 0:
+            raise C3DError(
+                "frame numbers must ascend by a constant step (a file's frames are evenly spaced, in "
+                f"order); these step by {', '.join(map(str, steps[:5]))}: use ds.sortby('frame') or renumber them"
+            )
+        step = int(steps[0]) if len(steps) else 1
+        if step == 1:
+            return first, 1
+        origin = 1 if first >= 1 else 0  # the reader's clock: time = (frame - origin) / rate
+        if (first - origin) % step:
+            raise C3DError(
+                f"frames {first}, {first + step}, … every {step}: at 1/{step} of the rate no frame number "
+                f"keeps their times (frame {first} is not {origin} plus a multiple of {step}); renumber them"
+            )
+        if self.n_sub > 1 and self.n_channels:
+            raise C3DError(
+                f"frames every {step} with {self.n_sub} analog samples each: those samples are not evenly "
+                "spaced, so no ANALOG:RATE describes them; select frames with step 1"
+            )
+        if "rotation_subsample" in self.ds.dims and self.ds.sizes["rotation_subsample"] > 1:
+            raise C3DError(f"frames every {step} with several rotation samples each: select frames with step 1")
+        return (first - origin) // step + origin, step
+
     def point_rate(self) -> float:
         """POINT:RATE: the Dataset's, else the time coordinate's.  An analog-only file may store
         a point rate of 0 and its rate in ANALOG:RATE alone (ezc3d writes such files): that 0
         is kept, and ANALOG:RATE with it."""
-        stored = self.ds.attrs.get("POINT:RATE", self.header_fields.get("frame_rate"))
-        if stored is not None and np.isfinite(stored) and float(stored) > 0:
-            return float(stored)
+        raw = self.ds.attrs.get("POINT:RATE", self.header_fields.get("frame_rate"))
+        stored = None if raw is None else _scalar(raw, "POINT:RATE")
+        if stored is not None and np.isfinite(stored) and stored > 0:
+            return stored
         if "time" in self.ds.coords and self.n_frames >= 2:
             step = float(np.median(np.diff(self.ds["time"].values.astype(np.float64))))
             if step > 0:
                 return 1.0 / step
-        if stored == 0 and float(self.ds.attrs.get("ANALOG:RATE", 0.0)) > 0:
+        if stored == 0 and _scalar(self.ds.attrs.get("ANALOG:RATE", 0.0), "ANALOG:RATE") > 0:
             return 0.0
         raise C3DError("the point rate is unknown: set ds.attrs['POINT:RATE'] or a time coordinate along frame")
 

@@ -295,7 +295,10 @@ def encode_parameters(section: ParameterSection, processor: Processor) -> bytes:
     """
     chunks = []
     for record in section.records:
-        name = record.name.encode("ascii")
+        try:
+            name = record.name.encode("ascii")
+        except UnicodeEncodeError:
+            raise C3DError(f"parameter section: name {record.name!r} is not ASCII, as C3D names are") from None
         desc = record.description.encode("utf-8")
         if not 0 < len(name) <= 127:
             raise C3DError(f"parameter section: name {record.name!r} must have 1 to 127 characters")

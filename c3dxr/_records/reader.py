@@ -563,6 +563,14 @@ class C3DFile:
                 )
         scale = np.concatenate([scale[:channels], np.ones(max(channels - len(scale), 0))])
         offset = np.concatenate([offset[:channels], np.zeros(max(channels - len(offset), 0))])
+        for label, values, fill in (("SCALE", scale, 1.0), ("OFFSET", offset, 0.0)):
+            broken = ~np.isfinite(values)  # every sample of the channel would be NaN
+            if broken.any():
+                report(
+                    self.errors,
+                    f"{name}: ANALOG:{label} is not finite for channel(s) {', '.join(str(i + 1) for i in np.flatnonzero(broken)[:5])}; using {fill:g}",
+                )
+                values[broken] = fill
         gen_scale = self.real("ANALOG", "GEN_SCALE")
         if gen_scale is None:
             gen_scale = 1.0

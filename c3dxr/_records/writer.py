@@ -11,6 +11,8 @@ from __future__ import annotations
 import contextlib
 import os
 import secrets
+import socket
+import stat
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -160,17 +162,31 @@ def _point(group: str, name: str, section: ParameterSection, block: int) -> bool
     return True
 
 
+TEMPORARY_TAG = "c3dxr-partial"  # in the name of every temporary file: .NAME.HOST.PID.TOKEN.c3dxr-partial
+
+
 def write_file(
     path: str | os.PathLike[str], chunks: Iterable[bytes | memoryview], *, overwrite: bool = False, fsync: bool = True
 ) -> None:
     """Write bytes to ``path`` through a temporary file in the same folder and a rename, so a
     failure (of the writing, or of ``chunks`` as they are produced) leaves no partial file and
     an existing file is replaced whole or not at all.  ``fsync`` flushes the temporary file to
-    the disk before the rename, so that a crash of the machine cannot leave a partial file."""
+    the disk before the rename, so that a crash of the machine cannot leave a partial file.
+
+    Without ``overwrite`` the temporary file is hard-linked to ``path``, which fails when any
+    file (or link, even a dangling one) of that name exists, at that moment: of two writers,
+    one gets :class:`FileExistsError`.  (A file system without hard links falls back to a
+    check and a rename.)  A ``path`` that is a symbolic link is written through: the file it
+    points to is replaced, the link stays.  A replaced file keeps its permission bits; a new one
+    gets 0o666 less the umask.  The temporary file's name says it is c3dxr's, on which host and
+    by which process (:func:`remove_stale_temporaries` removes those of dead processes).
+    """
     path = Path(path)
-    if path.exists() and not overwrite:
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))  # write through the link (a dangling one names its target)
+    if not overwrite and os.path.lexists(path):
         raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
-    temporary = path.parent / f".{path.name}.{secrets.token_hex(6)}.part"
+    temporary = path.parent / f".{path.name}.{_host()}.{os.getpid()}.{secrets.token_hex(4)}.{TEMPORARY_TAG}"
     # os.open rather than mkstemp: the file gets the usual permissions (0o666 less the umask)
     fd = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
     try:
@@ -178,10 +194,78 @@ def write_file(
             for chunk in chunks:
                 f.write(chunk)
             f.flush()
+            if overwrite:
+                with contextlib.suppress(FileNotFoundError):
+                    os.chmod(f.fileno(), stat.S_IMODE(os.stat(path).st_mode))
             if fsync:
                 os.fsync(f.fileno())
-        os.replace(temporary, path)
+        if overwrite:
+            os.replace(temporary, path)
+        else:
+            _create(temporary, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(temporary)
         raise
+
+
+def _create(temporary: Path, path: Path) -> None:
+    """Move ``temporary`` to ``path`` only if no file of that name exists, atomically: a hard
+    link fails with FileExistsError when it does."""
+    try:
+        os.link(temporary, path)
+    except FileExistsError:
+        raise FileExistsError(f"{path} exists; pass overwrite=True to replace it") from None
+    except OSError:  # no hard links here (FAT, some network shares): check, then rename
+        if os.path.lexists(path):
+            raise FileExistsError(f"{path} exists; pass overwrite=True to replace it") from None
+        os.replace(temporary, path)
+        return
+    os.unlink(temporary)
+
+
+def remove_stale_temporaries(folder: str | os.PathLike[str]) -> list[Path]:
+    """Remove the temporary files that writers on this host left in ``folder`` when they were
+    killed (their process is gone), and return their paths.  Temporaries of running writers and
+    of other hosts are left alone.
+
+    Parameters
+    ----------
+    folder
+        The folder of the written files.
+
+    Returns
+    -------
+    list of Path
+        The files removed.
+    """
+    host = _host()
+    removed = []
+    for candidate in Path(folder).glob(f".*.{TEMPORARY_TAG}"):
+        parts = candidate.name.split(".")
+        if len(parts) < 6 or parts[-4] != host or not parts[-3].isdigit():
+            continue
+        if _running(int(parts[-3])):
+            continue
+        with contextlib.suppress(FileNotFoundError):
+            candidate.unlink()
+            removed.append(candidate)
+    return removed
+
+
+def _running(pid: int) -> bool:
+    """Whether a process of that id exists on this host."""
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True  # exists (another user's), or cannot tell: keep its files
+    return True
+
+
+def _host() -> str:
+    """This host's name as it goes into temporary names (dots, which separate their parts, as _)."""
+    return socket.gethostname().replace(".", "_")
