@@ -2,7 +2,8 @@
 
 Data goes to stdout, messages to stderr.  A user's mistake (a missing file, a malformed C3D
 file, an existing output without ``--overwrite``, an unknown format) ends with a one-line
-``c3dxr: error: …`` on stderr and exit status 1 (2 for a wrong command line), no traceback.
+``c3dxr: error: …`` on stderr and exit status 1 (2 for a wrong command line), no traceback;
+so does any other failure (named as unexpected).
 """
 
 from __future__ import annotations
@@ -120,7 +121,7 @@ def _strings(value: Any) -> list[str]:
 def _rate(ds: xr.Dataset, rate: Callable[[xr.Dataset], float]) -> float | None:
     try:
         return rate(ds)
-    except ValueError:
+    except (ValueError, TypeError):  # no rate, or one that is not a number (a CHAR POINT:RATE)
         return None
 
 
@@ -206,7 +207,16 @@ def _guarded(path: Path, action: Callable[[], None]) -> int:
     except (C3DError, OSError) as error:
         _say(f"c3dxr: error: {_named(path, str(error))}")
         return 1
+    except Exception as error:  # noqa: BLE001 - any failure is one line, never a traceback
+        _say(f"c3dxr: error: {_named(path, _unexpected(error))}")
+        return 1
     return 0
+
+
+def _unexpected(error: BaseException) -> str:
+    """A failure c3dxr did not foresee (a bug, or memory running out), on one line."""
+    text = " ".join(str(error).split())
+    return f"{type(error).__name__}{': ' + text if text else ''} (unexpected: please report it)"
 
 
 def _each(paths: Sequence[Path], action: Callable[[Path], None]) -> int:
@@ -476,6 +486,9 @@ def validate(path: Path) -> Verdict:
     except (C3DError, OSError, CLIError) as error:
         verdict.error = _unnamed(path, str(error))
         return verdict
+    except Exception as error:  # noqa: BLE001 - reported as the file's verdict, never a traceback
+        verdict.error = _unexpected(error)
+        return verdict
     verdict.repairs = [_unnamed(path, m) for m in repairs]
     verdict.notes = _label_notes(ds)
     return verdict
@@ -592,3 +605,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     except KeyboardInterrupt:
         return 130
+    except Exception as error:  # noqa: BLE001 - any failure is one line, never a traceback
+        _say(f"c3dxr: error: {_unexpected(error)}")
+        return 1

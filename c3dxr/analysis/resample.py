@@ -40,10 +40,11 @@ Reducer = str | Callable[..., Any]
 
 
 def _positive(value: Any) -> float | None:
-    """A rate given as a positive finite scalar, else None."""
-    if value is not None and np.ndim(value) == 0 and np.isfinite(value) and float(value) > 0:
-        return float(value)
-    return None
+    """A rate given as one positive finite number (not text, not an array), else None."""
+    array = np.asarray(value)
+    if array.ndim or array.dtype.kind not in "iuf" or not np.isfinite(array) or array <= 0:
+        return None
+    return float(array)
 
 
 def point_rate(ds: xr.Dataset) -> float:
