@@ -186,18 +186,18 @@ def _header_fields(ds: xr.Dataset) -> dict[str, Any]:
     return fields
 
 
-def _scalar(value: Any, key: str) -> float:
-    """A number attribute (POINT:RATE, POINT:SCALE, ANALOG:GEN_SCALE, …) as a float."""
+def _scalar(value: Any, key: str, *, strict: bool) -> float | None:
+    """A number attribute (POINT:RATE, POINT:SCALE, ANALOG:GEN_SCALE, …) as a float; None when
+    missing.  Text or an array raises C3DError when ``strict``, else is None: a file's Dataset
+    keeps such a value as the file had it (the reader used another one, and so does the writer)."""
+    if value is None:
+        return None
     array = np.asarray(value)
     if array.size != 1 or array.dtype.kind not in "iuf":
-        raise C3DError(f"{key}: {value!r} is not a single number")
+        if strict:
+            raise C3DError(f"{key}: {value!r} is not a single number")
+        return None
     return float(array.reshape(()))
-
-
-def _gen_scale(value: Any) -> float:
-    """ANALOG:GEN_SCALE as the reader uses it: 1 when missing, 0 or not finite (docs/format.md §6.6)."""
-    gen_scale = 1.0 if value is None else _scalar(value, "ANALOG:GEN_SCALE")
-    return gen_scale if np.isfinite(gen_scale) and gen_scale != 0 else 1.0
 
 
 def _strings(ds: xr.Dataset, name: str, dim: str, fill: str = "") -> list[str]:
@@ -308,7 +308,7 @@ class _Encoder:
     def point_scale(self, points: PointData) -> float:
         """POINT:SCALE: the Dataset's when it suits the storage, else max|value| / 32000."""
         stored = self.ds.attrs.get("POINT:SCALE", self.header_fields.get("scale"))
-        value = None if stored is None else _scalar(stored, "POINT:SCALE")
+        value = _scalar(stored, "POINT:SCALE", strict=self.from_scratch)
         magnitude = abs(value) if value is not None and np.isfinite(value) else 0.0
         # float storage keeps any positive scale; integer storage too, unless fitting the scales
         if magnitude == 0 or not self.is_float and self.fit_scales:
@@ -477,7 +477,7 @@ class _Encoder:
         self.copy_layout()
         first, step = self.frame_numbers()
         rate = self.point_rate() / step
-        if not np.isfinite(np.float32(rate * self.n_sub)):
+        if not rate * self.n_sub <= float(np.finfo(np.float32).max):
             raise C3DError(f"POINT:RATE {rate:g} Hz x {self.n_sub} subsamples overflows the float32 ANALOG:RATE")
         scale = self.point_scale(points)
         last = first + self.n_frames - 1
@@ -504,7 +504,9 @@ class _Encoder:
             units = ds["points"].attrs.get("units", "mm") if "points" in ds else "mm"
             self.put_strings("POINT", "UNITS", [str(units)], vector=False)
 
-        gen_scale = _gen_scale(ds.attrs.get("ANALOG:GEN_SCALE"))
+        # as the reader uses it: 1 when missing, 0 or not finite (docs/format.md §6.6)
+        gen_scale = _scalar(ds.attrs.get("ANALOG:GEN_SCALE"), "ANALOG:GEN_SCALE", strict=self.from_scratch)
+        gen_scale = gen_scale if gen_scale is not None and np.isfinite(gen_scale) and gen_scale != 0 else 1.0
         unsigned = str(ds.attrs.get("ANALOG:FORMAT", "")).strip().upper() == "UNSIGNED"
         analog_scale, analog_offset = self.analog_scaling(analogs, gen_scale, unsigned)
         if self.wants("ANALOG", "USED", has_channels and "ANALOG" in self.section.ids):
@@ -645,15 +647,16 @@ class _Encoder:
         a point rate of 0 and its rate in ANALOG:RATE alone (ezc3d writes such files): that 0
         is kept, and ANALOG:RATE with it."""
         raw = self.ds.attrs.get("POINT:RATE", self.header_fields.get("frame_rate"))
-        stored = None if raw is None else _scalar(raw, "POINT:RATE")
+        stored = _scalar(raw, "POINT:RATE", strict=self.from_scratch)
         if stored is not None and np.isfinite(stored) and stored > 0:
             return stored
         if "time" in self.ds.coords and self.n_frames >= 2:
             step = float(np.median(np.diff(self.ds["time"].values.astype(np.float64))))
             if step > 0:
                 return 1.0 / step
-        if stored == 0 and _scalar(self.ds.attrs.get("ANALOG:RATE", 0.0), "ANALOG:RATE") > 0:
-            return 0.0
+        analog_rate = _scalar(self.ds.attrs.get("ANALOG:RATE"), "ANALOG:RATE", strict=self.from_scratch)
+        if stored == 0 and analog_rate is not None and analog_rate > 0 or not self.from_scratch:
+            return 0.0  # as the file said (or had no usable rate at all: the reader's times are NaN)
         raise C3DError("the point rate is unknown: set ds.attrs['POINT:RATE'] or a time coordinate along frame")
 
     def _events(self) -> None:

@@ -1,0 +1,123 @@
+"""The edges of the atomic write: exclusive create, symlinks, permissions, stale temporaries."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from c3dxr._records.writer import TEMPORARY_TAG, remove_stale_temporaries, write_file
+
+pytestmark = pytest.mark.skipif(os.name != "posix", reason="symlinks, modes and signals as on POSIX")
+
+
+def test_two_exclusive_writers_one_wins(tmp_path: Path) -> None:
+    target = tmp_path / "out.c3d"
+    barrier = threading.Barrier(8)
+    outcomes: list[str] = []
+
+    def chunks(k: int):
+        barrier.wait()  # every writer has passed the early check: the link decides
+        yield bytes([k]) * 1000
+
+    def writer(k: int) -> None:
+        try:
+            write_file(target, chunks(k), fsync=False)
+            outcomes.append(f"wrote {k}")
+        except FileExistsError:
+            outcomes.append("refused")
+
+    threads = [threading.Thread(target=writer, args=(k,)) for k in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    winners = [o for o in outcomes if o.startswith("wrote")]
+    assert len(winners) == 1 and outcomes.count("refused") == 7
+    assert target.read_bytes() == bytes([int(winners[0].split()[1])]) * 1000
+    assert not list(tmp_path.glob(f"*{TEMPORARY_TAG}"))
+
+
+def test_dangling_symlink_is_not_replaced_without_overwrite(tmp_path: Path) -> None:
+    link = tmp_path / "out.c3d"
+    link.symlink_to(tmp_path / "nowhere.c3d")
+    write_file(link, [b"new"], overwrite=False, fsync=False)  # writes through to the link's target
+    assert link.is_symlink() and (tmp_path / "nowhere.c3d").read_bytes() == b"new"
+    with pytest.raises(FileExistsError):
+        write_file(link, [b"again"], overwrite=False, fsync=False)
+    assert (tmp_path / "nowhere.c3d").read_bytes() == b"new"
+
+
+def test_symlink_written_through(tmp_path: Path) -> None:
+    target = tmp_path / "data" / "real.c3d"
+    target.parent.mkdir()
+    target.write_bytes(b"old")
+    link = tmp_path / "link.c3d"
+    link.symlink_to(target)
+    write_file(link, [b"new"], overwrite=True, fsync=False)
+    assert link.is_symlink() and os.readlink(link) == str(target)
+    assert target.read_bytes() == b"new"
+    assert not list(target.parent.glob(f"*{TEMPORARY_TAG}")) and not list(tmp_path.glob(f"*{TEMPORARY_TAG}"))
+
+
+def test_replaced_file_keeps_its_permissions(tmp_path: Path) -> None:
+    target = tmp_path / "out.c3d"
+    target.write_bytes(b"old")
+    target.chmod(0o444)
+    write_file(target, [b"new"], overwrite=True, fsync=False)
+    assert target.read_bytes() == b"new" and target.stat().st_mode & 0o777 == 0o444
+    fresh = tmp_path / "fresh.c3d"
+    umask = os.umask(0o022)
+    os.umask(umask)
+    write_file(fresh, [b"x"], fsync=False)
+    assert fresh.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def _dead_pid() -> int:
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    return child.pid
+
+
+def test_stale_temporaries_removed(tmp_path: Path) -> None:
+    host = socket.gethostname().replace(".", "_")
+    dead = tmp_path / f".out.c3d.{host}.{_dead_pid()}.00aa11bb.{TEMPORARY_TAG}"
+    mine = tmp_path / f".out.c3d.{host}.{os.getpid()}.00aa11bb.{TEMPORARY_TAG}"
+    elsewhere = tmp_path / f".out.c3d.otherhost.1.00aa11bb.{TEMPORARY_TAG}"
+    unrelated = tmp_path / ".out.c3d.part"
+    for path in (dead, mine, elsewhere, unrelated):
+        path.write_bytes(b"partial")
+    assert remove_stale_temporaries(tmp_path) == [dead]
+    assert not dead.exists() and mine.exists() and elsewhere.exists() and unrelated.exists()
+
+
+def test_killed_writer_leaves_the_target_and_a_recognisable_temporary(tmp_path: Path) -> None:
+    target = tmp_path / "out.c3d"
+    target.write_bytes(b"original")
+    script = (
+        "import sys, time\n"
+        "from c3dxr._records.writer import write_file\n"
+        "def chunks():\n"
+        "    yield b'x' * 4096\n"
+        "    print('writing', flush=True)\n"
+        "    time.sleep(60)\n"
+        "    yield b'y'\n"
+        f"write_file({str(target)!r}, chunks(), overwrite=True)\n"
+    )
+    child = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    assert child.stdout is not None and child.stdout.readline().strip() == "writing"
+    child.send_signal(signal.SIGKILL)
+    child.wait()
+    left = list(tmp_path.glob(f".out.c3d.*.{child.pid}.*.{TEMPORARY_TAG}"))
+    assert len(left) == 1 and target.read_bytes() == b"original"
+    deadline = time.monotonic() + 5
+    while remove_stale_temporaries(tmp_path) != left and time.monotonic() < deadline:
+        time.sleep(0.05)  # the killed process is reaped: its pid no longer exists
+    assert not left[0].exists() and target.read_bytes() == b"original"
