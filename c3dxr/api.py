@@ -147,7 +147,11 @@ def to_c3d(
     encoded in memory first and written in one call (one upload for an object store, which
     appears whole or not at all); see docs/remote.md §4.  Anything but a Dataset raises
     :class:`TypeError`, and a local folder that does not exist :class:`FileNotFoundError`
-    naming it.
+    naming it.  An existing file is replaced only with
+    ``overwrite=True`` (without it, neither is a file created meanwhile by another writer, nor a
+    symbolic link); with it, a local symbolic link is written through, and a replaced file
+    keeps its permission bits.  A writer killed midway leaves a temporary file that
+    :func:`c3dxr.remove_stale_temporaries` removes.
     """
     import xarray as xr
 

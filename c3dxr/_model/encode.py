@@ -310,6 +310,8 @@ class _Encoder:
         stored = self.ds.attrs.get("POINT:SCALE", self.header_fields.get("scale"))
         value = _scalar(stored, "POINT:SCALE", strict=self.from_scratch)
         magnitude = abs(value) if value is not None and np.isfinite(value) else 0.0
+        if magnitude == 0 and value is not None and not self.from_scratch:
+            magnitude = 1.0  # a file's POINT:SCALE of 0 or NaN: the reader used 1 (docs/format.md §6.6)
         # float storage keeps any positive scale; integer storage too, unless fitting the scales
         if magnitude == 0 or not self.is_float and self.fit_scales:
             largest = float(_largest(points.points))

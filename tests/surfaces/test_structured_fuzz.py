@@ -15,9 +15,9 @@ the whole load), ``to_c3d`` of what was read and a re-read (its data must equal 
 read), and the command line (``info``, ``validate``, ``convert``).  A case passes when every
 step ends in a Dataset, a ``C3DError`` (reading only: a Dataset c3dxr read must write back),
 or one ``c3dxr: error:`` line with a non-zero exit; a child killed by a signal or a cap, any
-other exception, a data mismatch, or Python/numpy allocations (tracemalloc) above
-``MEMORY_BASE + MEMORY_PER_BYTE * file size`` fail it.  The test prints its report: cases,
-outcomes, the largest peak allocation and its ratio to the file size.
+other exception, a data mismatch, or a peak of resident memory (above what the child had when
+it started) over ``MEMORY_BASE + MEMORY_PER_BYTE * file size`` fail it.  The test prints its report: cases,
+outcomes, the largest peak of resident memory and the size of its file.
 """
 
 from __future__ import annotations
@@ -30,7 +30,6 @@ import os
 import random
 import resource
 import traceback
-import tracemalloc
 import warnings
 from collections import Counter
 from dataclasses import replace
@@ -45,7 +44,7 @@ from c3dxr._records.parameter import CHAR, INT, Group, Parameter, decode_paramet
 from c3dxr._records.processor import PROCESSORS
 from tests.support.synthetic import c3d_bytes, char_parameter, parameter
 
-CASES = 40  # seeded cases (plus the named ones); 1 to 3 s each (3 opens, 2 writes, 3 CLI runs)
+CASES = 60  # seeded cases (plus the named ones); 1 to 3 s each (3 opens, 2 writes, 3 CLI runs)
 SEED = "c3dxr-structured-fuzz"
 MEMORY_BASE = 96 * 2**20  # bytes: labels and per-channel arrays of up to 65535 items, a write's buffers
 MEMORY_PER_BYTE = 40  # decoded frames are a small multiple of the stored bytes
@@ -54,7 +53,8 @@ CPU_SECONDS = 20  # per case, all threads together
 WALL_SECONDS = 60
 
 pytestmark = pytest.mark.skipif(
-    "fork" not in multiprocessing.get_all_start_methods(), reason="the cases run in forked children"
+    "fork" not in multiprocessing.get_all_start_methods() or not Path("/proc/self/status").is_file(),
+    reason="the cases run in forked children, measured in /proc",
 )
 
 
@@ -289,6 +289,13 @@ def _same_data(a: Any, b: Any) -> bool:
     return True
 
 
+def _memory(field: str) -> int:
+    """Bytes of resident memory now (VmRSS) or at the peak (VmHWM) of this process."""
+    with open("/proc/self/status") as f:
+        line = next(line for line in f if line.startswith(f"{field}:"))
+    return int(line.split()[1]) * 1024
+
+
 def _child(path: str, folder: str, report: Any) -> None:
     """Run one case; send (outcome, detail, peak bytes) back."""
     import c3dxr
@@ -301,7 +308,7 @@ def _child(path: str, folder: str, report: Any) -> None:
     resource.setrlimit(resource.RLIMIT_CPU, (CPU_SECONDS, CPU_SECONDS + 5))
     warnings.simplefilter("ignore")
     outcomes = []
-    tracemalloc.start()
+    start = _memory("VmRSS")
     try:
         for errors in ("raise", "ignore", "warn"):
             try:
@@ -328,10 +335,9 @@ def _child(path: str, folder: str, report: Any) -> None:
                 raise AssertionError(f"c3dxr {argv[0]}: status {status}, stderr {err[-300:]!r}")
             if any("unexpected" in line for line in errors_said):
                 raise AssertionError(f"c3dxr {argv[0]}: {errors_said[0]}")
-        _, peak = tracemalloc.get_traced_memory()
-        report.send(("ok", ", ".join(outcomes), peak))
+        report.send(("ok", ", ".join(outcomes), _memory("VmHWM") - start))
     except BaseException as exc:  # noqa: BLE001 - the finding
-        _, peak = tracemalloc.get_traced_memory()
+        peak = _memory("VmHWM") - start
         detail = "".join(traceback.format_exception_only(type(exc), exc)).strip()
         report.send(("fail", f"{', '.join(outcomes)} -> {detail[-500:]}", peak))
 
@@ -376,7 +382,7 @@ def test_structured_fuzz(tmp_path: Path) -> None:
     report = {
         "cases": len(cases),
         "outcomes": dict(outcomes.most_common()),
-        "largest peak allocation": f"{largest[0] / 2**20:.1f} MiB for a {largest[1]} byte file ({largest[2]})",
+        "largest peak of resident memory": f"{largest[0] / 2**20:.1f} MiB for a {largest[1]} byte file ({largest[2]})",
         "failures": len(failures),
     }
     print(json.dumps(report, indent=1))
