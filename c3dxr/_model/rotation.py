@@ -50,7 +50,7 @@ class RotationArray(BackendArray):
             matrices, reliability = self.section.decode(self._stored(low, high))
             values = matrices if self.variable == "rotations" else reliability
             out[held] = values[frames[held] - low]
-        out = out[(slice(None), *rest)]
+        out = out[(slice(None),) + tuple(rest)]
         return out[0] if isinstance(frame_key, (int, np.integer)) else out
 
 

@@ -44,9 +44,8 @@ def test_empty_strings_bounded_by_the_section() -> None:
         decode_parameters(data, intel, errors="raise")
     assert decode_parameters(data, intel, errors="ignore").records == [Group(1, "POINT")]  # those before it kept
     fine = Parameter(1, "UNITS", CHAR, (0, 3), np.empty(0, object))  # 3 empty strings
-    assert (
-        list(decode_parameters(encode_parameters(ParameterSection([fine]), intel), intel).records[0].value) == [b""] * 3
-    )
+    section = decode_parameters(encode_parameters(ParameterSection([Group(1, "POINT"), fine]), intel), intel)
+    assert list(section.records[1].value) == [b""] * 3
 
 
 @pytest.mark.parametrize("used", [3e8, 1e6])
