@@ -176,16 +176,16 @@ def write_file(
     Without ``overwrite`` the temporary file is hard-linked to ``path``, which fails when any
     file (or link, even a dangling one) of that name exists, at that moment: of two writers,
     one gets :class:`FileExistsError`.  (A file system without hard links falls back to a
-    check and a rename.)  A ``path`` that is a symbolic link is written through: the file it
-    points to is replaced, the link stays.  A replaced file keeps its permission bits; a new one
+    check and a rename.)  With ``overwrite``, a ``path`` that is a symbolic link is written
+    through: the file it points to is replaced (or created), the link stays.  A replaced file keeps its permission bits; a new one
     gets 0o666 less the umask.  The temporary file's name says it is c3dxr's, on which host and
     by which process (:func:`remove_stale_temporaries` removes those of dead processes).
     """
     path = Path(path)
-    if path.is_symlink():
-        path = Path(os.path.realpath(path))  # write through the link (a dangling one names its target)
-    if not overwrite and os.path.lexists(path):
+    if not overwrite and os.path.lexists(path):  # as O_CREAT | O_EXCL: a link, even dangling, exists
         raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
+    if overwrite and path.is_symlink():
+        path = Path(os.path.realpath(path))  # write through the link (a dangling one names its target)
     temporary = path.parent / f".{path.name}.{_host()}.{os.getpid()}.{secrets.token_hex(4)}.{TEMPORARY_TAG}"
     # os.open rather than mkstemp: the file gets the usual permissions (0o666 less the umask)
     fd = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)

@@ -48,11 +48,12 @@ def test_two_exclusive_writers_one_wins(tmp_path: Path) -> None:
 def test_dangling_symlink_is_not_replaced_without_overwrite(tmp_path: Path) -> None:
     link = tmp_path / "out.c3d"
     link.symlink_to(tmp_path / "nowhere.c3d")
-    write_file(link, [b"new"], overwrite=False, fsync=False)  # writes through to the link's target
+    with pytest.raises(FileExistsError):  # as open(link, "x"): the name exists
+        write_file(link, [b"new"], overwrite=False, fsync=False)
+    assert link.is_symlink() and not (tmp_path / "nowhere.c3d").exists()
+    write_file(link, [b"new"], overwrite=True, fsync=False)  # through the link: its target is created
     assert link.is_symlink() and (tmp_path / "nowhere.c3d").read_bytes() == b"new"
-    with pytest.raises(FileExistsError):
-        write_file(link, [b"again"], overwrite=False, fsync=False)
-    assert (tmp_path / "nowhere.c3d").read_bytes() == b"new"
+    assert not list(tmp_path.glob(f"*{TEMPORARY_TAG}"))
 
 
 def test_symlink_written_through(tmp_path: Path) -> None:
