@@ -42,7 +42,7 @@ import pytest
 from c3dxr._records.header import BLOCK, decode_header, encode_header
 from c3dxr._records.parameter import CHAR, INT, Group, Parameter, decode_parameters, encode_parameters
 from c3dxr._records.processor import PROCESSORS
-from tests.support.synthetic import c3d_bytes, char_parameter, parameter
+from tests.support.synthetic import c3d_bytes, char_parameter, parameter, patch_header
 
 CASES = 60  # seeded cases (plus the named ones); 1 to 3 s each (3 opens, 2 writes, 3 CLI runs)
 SEED = "c3dxr-structured-fuzz"
@@ -261,7 +261,8 @@ def _named_cases() -> dict[str, bytes]:
     _set(records, "POINT:USED", parameter(0, "", 65535))
     for k in range(0, 65535, 255):  # a 67 KB section: LABELS, LABELS2, … LABELS257, all "A"
         _set(records, "POINT:LABELS" + (str(k // 255 + 1) if k else ""), char_parameter(0, "", ["A"] * 255))
-    out["65535 repeated point labels"] = _build(data, records, body)
+    # header word 2 says 65535 points too, so they are read (with no frame: the data cannot hold one)
+    out["65535 repeated point labels"] = patch_header(_build(data, records, body), point_count=65535)
     proc, records, body = _split(data)
     group = Group(9, "REPEATS")
     out["4000 repeated parameter names"] = _build(
