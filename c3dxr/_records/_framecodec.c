@@ -1,9 +1,9 @@
 /* Compiled frame codec: the data section's words decoded in tight loops.
  *
- * The numpy functions of c3dxr/data.py define what every function here computes; this module
+ * The numpy functions of c3dxr/_records/frames.py define what every function here computes; this module
  * computes the same values, bit for bit, without the temporaries and repeated passes that
  * numpy needs (the tests compare the two on every corpus file and on generated words).  It is
- * optional: when it is not built, data.py uses its numpy code.
+ * optional: when it is not built (or C3DXR_NO_FRAMECODEC=1 is set), frames.py uses its numpy code.
  *
  * Stored words reach it as strided buffers (views of the memory-mapped file), described by a
  * word kind and a byte-swap flag:
@@ -20,7 +20,11 @@
  * the int16 ``mask << 8 | residual byte`` (-1 for an invalid point); residuals and camera masks
  * are then made from the words, which lazy.py keeps for the block (point_words makes them
  * alone).  Native-order records go four points at a time with SSE2 (x86-64), in both
- * directions; 16-bit analog samples encode eight at a time.
+ * directions; 16-bit analog samples encode eight at a time.  Elsewhere (ARM, or a build with
+ * -DC3DXR_SCALAR) scalar loops compute the same values.
+ *
+ * It compiles with GCC, Clang and MSVC (setup.py chooses each one's flags).  Floating-point
+ * contraction must stay off (no fused multiply-add: numpy rounds each step).
  */
 
 #define PY_SSIZE_T_CLEAN
@@ -30,7 +34,29 @@
 #include <stdint.h>
 #include <string.h>
 
+/* Portable across GCC, Clang and MSVC: the compiler's spelling of a forced inline and of a
+ * 32-bit byte swap (a plain shift-and-mask elsewhere, which compilers also turn into one
+ * instruction). */
+#if defined(_MSC_VER)
+#include <stdlib.h>
+#define INLINE static __forceinline
+#define BSWAP32(v) _byteswap_ulong(v)
+#elif defined(__GNUC__) || defined(__clang__)
 #define INLINE static inline __attribute__((always_inline))
+#define BSWAP32(v) __builtin_bswap32(v)
+#else
+#define INLINE static inline
+#define BSWAP32(v) ((((v) & 0xFFu) << 24) | (((v) & 0xFF00u) << 8) | (((v) >> 8) & 0xFF00u) | ((v) >> 24))
+#endif
+
+/* The SSE2 loops: on x86-64 (every such processor has SSE2; MSVC says so with _M_X64 rather
+ * than __SSE2__) and on 32-bit x86 built for it.  C3DXR_SCALAR (``-DC3DXR_SCALAR``) leaves them
+ * out, so that the scalar loops that ARM and other processors run can be tested on x86 too. */
+#if !defined(C3DXR_SCALAR) && (defined(__SSE2__) || defined(_M_X64) || (defined(_M_IX86_FP) && _M_IX86_FP >= 2))
+#define USE_SSE2 1
+#else
+#define USE_SSE2 0
+#endif
 
 enum { KIND_INT16 = 0, KIND_UINT16 = 1, KIND_IEEE = 2, KIND_VAX = 3 };
 
@@ -43,7 +69,7 @@ INLINE uint16_t load16(const char *p, int swap) {
 INLINE uint32_t load32(const char *p, int swap) {
     uint32_t v;
     memcpy(&v, p, 4);
-    return swap ? __builtin_bswap32(v) : v;
+    return swap ? BSWAP32(v) : v;
 }
 
 INLINE float bits_to_float(uint32_t bits) {
@@ -77,7 +103,7 @@ INLINE float load_float(const char *p, int kind, int swap) {
     }
 }
 
-/* The packed word of a point as data.py's _point_words defines it: mask << 8 | residual byte
+/* The packed word of a point as frames.py's point_words defines it: mask << 8 | residual byte
  * (bit 15 clear) for a valid point, -1 for an invalid one.  Float storage holds the int16 word
  * as a float: negative (> -1 counts as 0) is invalid, and so is 32768..65535, the word written
  * unsigned; beyond 16 bits only the sign counts, and the word is truncated as numpy's int32
@@ -192,7 +218,7 @@ INLINE void points_any(const char *base, const Py_ssize_t *strides, Py_ssize_t f
     }
 }
 
-#if defined(__SSE2__)
+#if USE_SSE2
 #include <emmintrin.h>
 
 /* The packed words of four points from their X, Y, Z (scaled) and W lanes, as packed_word:
@@ -297,7 +323,7 @@ static void decode_point_records(const char *base, const Py_ssize_t *strides, Py
                                  int kind, int swap, float magnitude, int16_t *words, float *xyz) {
     Py_ssize_t word = word_size(kind);
     int packed = !swap && strides[2] == word && strides[1] == 4 * word;
-#if defined(__SSE2__)
+#if USE_SSE2
     if (packed && kind == KIND_IEEE) {
         if (xyz)
             points_ieee(base, strides[0], frames, points, words, xyz);
@@ -345,7 +371,7 @@ static int get_point_io(PyObject *args, int with_xyz, Buffer *records, Buffer *w
 }
 
 static PyObject *decode_points_call(PyObject *args, int with_xyz) {
-    Buffer records, words, xyz;
+    Buffer records = {.held = 0}, words = {.held = 0}, xyz = {.held = 0};
     int kind, swap;
     float magnitude;
     if (get_point_io(args, with_xyz, &records, &words, &xyz, &kind, &swap, &magnitude) < 0)
@@ -406,7 +432,7 @@ static int get_word_io(PyObject *args, int with_magnitude, Buffer *words, Buffer
 }
 
 static PyObject *word_residuals(PyObject *self, PyObject *args) {
-    Buffer words, out;
+    Buffer words = {.held = 0}, out = {.held = 0};
     float magnitude;
     if (get_word_io(args, 1, &words, &out, &magnitude, 4) < 0)
         return NULL;
@@ -422,7 +448,7 @@ static PyObject *word_residuals(PyObject *self, PyObject *args) {
 }
 
 static PyObject *word_masks(PyObject *self, PyObject *args) {
-    Buffer words, out;
+    Buffer words = {.held = 0}, out = {.held = 0};
     if (get_word_io(args, 0, &words, &out, NULL, 1) < 0)
         return NULL;
     const int16_t *w = (const int16_t *)words.view.buf;
@@ -436,25 +462,45 @@ static PyObject *word_masks(PyObject *self, PyObject *args) {
     Py_RETURN_NONE;
 }
 
+/* One native-order word of each kind as a float.  Samples lie wherever the data section put
+ * them (an odd DATA_START offset or odd-sized frames leave them unaligned), so they are read
+ * with memcpy, which compilers turn into plain unaligned loads. */
+INLINE float native_float(const char *p) {
+    float v;
+    memcpy(&v, p, 4);
+    return v;
+}
+
+INLINE float native_int16(const char *p) {
+    int16_t v;
+    memcpy(&v, p, 2);
+    return (float)v;
+}
+
+INLINE float native_uint16(const char *p) {
+    uint16_t v;
+    memcpy(&v, p, 2);
+    return (float)v;
+}
+
 /* One (frame, subsample) row of native-order samples packed along the channels, with the
  * offset and factor steps chosen once per call: loops the compiler vectorises. */
-#define ANALOG_ROW(NAME, TYPE)                                                                                     \
+#define ANALOG_ROW(NAME, LOAD, SIZE)                                                                               \
     INLINE void NAME(const char *row, Py_ssize_t channels, int subtract, int multiply, const float *off,           \
                      const float *fac, float *dst) {                                                                \
-        const TYPE *src = (const TYPE *)row;                                                                        \
         if (subtract && multiply)                                                                                   \
-            for (Py_ssize_t c = 0; c < channels; c++) dst[c] = ((float)src[c] - off[c]) * fac[c];                   \
+            for (Py_ssize_t c = 0; c < channels; c++) dst[c] = (LOAD(row + SIZE * c) - off[c]) * fac[c];            \
         else if (subtract)                                                                                          \
-            for (Py_ssize_t c = 0; c < channels; c++) dst[c] = (float)src[c] - off[c];                              \
+            for (Py_ssize_t c = 0; c < channels; c++) dst[c] = LOAD(row + SIZE * c) - off[c];                       \
         else if (multiply)                                                                                          \
-            for (Py_ssize_t c = 0; c < channels; c++) dst[c] = (float)src[c] * fac[c];                              \
+            for (Py_ssize_t c = 0; c < channels; c++) dst[c] = LOAD(row + SIZE * c) * fac[c];                       \
         else                                                                                                        \
-            for (Py_ssize_t c = 0; c < channels; c++) dst[c] = (float)src[c];                                       \
+            for (Py_ssize_t c = 0; c < channels; c++) dst[c] = LOAD(row + SIZE * c);                                \
     }
 
-ANALOG_ROW(row_float, float)
-ANALOG_ROW(row_int16, int16_t)
-ANALOG_ROW(row_uint16, uint16_t)
+ANALOG_ROW(row_float, native_float, 4)
+ANALOG_ROW(row_int16, native_int16, 2)
+ANALOG_ROW(row_uint16, native_uint16, 2)
 
 /* A row of any word kind, byte order and stride. */
 INLINE void row_any(const char *row, Py_ssize_t s2, Py_ssize_t channels, int kind, int swap, int subtract,
@@ -480,7 +526,8 @@ static PyObject *decode_analogs(PyObject *self, PyObject *args) {
         return NULL;
     if (check_kind(kind, 1) < 0)
         return NULL;
-    Buffer samples, offset, factor, out;
+    /* held = 0 until each is got: the error path below releases only what was */
+    Buffer samples = {.held = 0}, offset = {.held = 0}, factor = {.held = 0}, out = {.held = 0};
     if (get_words(samples_obj, &samples, word_size(kind), "samples") < 0)
         return NULL;
     Py_ssize_t *shape = samples.view.shape, *strides = samples.view.strides;
@@ -526,7 +573,7 @@ static PyObject *decode_analogs(PyObject *self, PyObject *args) {
     Py_RETURN_NONE;
 }
 
-/* -- encoding: the inverses, for data.py's encode_points and encode_analogs ----------------- */
+/* -- encoding: the inverses, for frames.py's encode_points and encode_analogs --------------- */
 
 INLINE void store16(char *p, uint16_t v, int swap) {
     if (swap)
@@ -538,7 +585,7 @@ INLINE void store_float(char *p, float f, int swap) {
     uint32_t v;
     memcpy(&v, &f, 4);
     if (swap)
-        v = __builtin_bswap32(v);
+        v = BSWAP32(v);
     memcpy(p, &v, 4);
 }
 
@@ -565,7 +612,7 @@ static int get_target(PyObject *obj, Buffer *b, Py_ssize_t itemsize, const char 
     return 0;
 }
 
-/* One point's record, as data.py's encode_points defines it: W = mask << 8 | residual byte (the
+/* One point's record, as frames.py's encode_points defines it: W = mask << 8 | residual byte (the
  * residual over `divisor`, rounded half to even, clamped to 0..255, 0 if not finite) when X, Y,
  * Z are all finite, else 0, 0, 0 and W = -1; integer X, Y, Z rounded from value / magnitude,
  * 0 where outside -32768..32767.  Returns whether every integer coordinate fitted. */
@@ -592,7 +639,7 @@ INLINE int encode_record(const float *xyz, float residual, uint8_t mask, int is_
     return fits;
 }
 
-#if defined(__SSE2__)
+#if USE_SSE2
 /* Each 16-bit lane's bytes swapped. */
 INLINE __m128i swap16x8(__m128i v) { return _mm_or_si128(_mm_slli_epi16(v, 8), _mm_srli_epi16(v, 8)); }
 
@@ -676,7 +723,7 @@ INLINE int encode_point_records(const float *xyz, const float *residual, const u
     for (Py_ssize_t f = 0; f < frames; f++) {
         char *record = base + f * strides[0];
         Py_ssize_t p = 0;
-#if defined(__SSE2__)
+#if USE_SSE2
         if (packed) {
             const __m128 m = _mm_set1_ps(magnitude), d = _mm_set1_ps(divisor);
             int misfit = 0;
@@ -747,7 +794,7 @@ static PyObject *encode_points(PyObject *self, PyObject *args) {
     return PyBool_FromLong(fits);
 }
 
-#if defined(__SSE2__)
+#if USE_SSE2
 /* Eight samples of a row into native or swapped 16-bit words, as encode_samples' scalar loop
  * computes them (cvtps rounding as in encode4); returns a non-zero movemask where one did not
  * fit the kind's range. */
@@ -796,7 +843,7 @@ INLINE int encode_samples(const float *v, int kind, int swap, int identity, cons
                 continue;
             }
             Py_ssize_t c = 0;
-#if defined(__SSE2__)
+#if USE_SSE2
             if (packed) {
                 int misfit = 0;
                 for (; c + 8 <= channels; c += 8, sample += 16)
@@ -894,7 +941,7 @@ static PyMethodDef methods[] = {
 };
 
 static struct PyModuleDef module = {
-    PyModuleDef_HEAD_INIT, "_framecodec", "Compiled frame codec of c3dxr (see c3dxr/data.py).", -1, methods,
+    PyModuleDef_HEAD_INIT, "_framecodec", "Compiled frame codec of c3dxr (see c3dxr/_records/frames.py).", -1, methods,
 };
 
 PyMODINIT_FUNC PyInit__framecodec(void) {
@@ -902,7 +949,8 @@ PyMODINIT_FUNC PyInit__framecodec(void) {
     if (m == NULL)
         return NULL;
     if (PyModule_AddIntConstant(m, "KIND_INT16", KIND_INT16) < 0 || PyModule_AddIntConstant(m, "KIND_UINT16", KIND_UINT16) < 0 ||
-        PyModule_AddIntConstant(m, "KIND_IEEE", KIND_IEEE) < 0 || PyModule_AddIntConstant(m, "KIND_VAX", KIND_VAX) < 0) {
+        PyModule_AddIntConstant(m, "KIND_IEEE", KIND_IEEE) < 0 || PyModule_AddIntConstant(m, "KIND_VAX", KIND_VAX) < 0 ||
+        PyModule_AddStringConstant(m, "LOOPS", USE_SSE2 ? "sse2" : "scalar") < 0) {
         Py_DECREF(m);
         return NULL;
     }

@@ -1,4 +1,4 @@
-"""Types of the compiled frame codec (c3dxr/_framecodec.c); data.py is its only caller."""
+"""Types of the compiled frame codec (c3dxr/_records/_framecodec.c); frames.py is its only caller."""
 
 from typing import Any
 
@@ -6,6 +6,7 @@ KIND_INT16: int
 KIND_UINT16: int
 KIND_IEEE: int
 KIND_VAX: int
+LOOPS: str  # "sse2" or "scalar": which loops the build has
 
 def point_words(records: Any, kind: int, swap: bool, magnitude: float, words: Any) -> None: ...
 def point_coordinates(records: Any, kind: int, swap: bool, magnitude: float, words: Any, xyz: Any) -> None: ...

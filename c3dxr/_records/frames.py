@@ -7,11 +7,15 @@ block of frames is a single ``np.frombuffer`` and every conversion is a whole-ar
 The numpy code here defines every conversion.  The compiled frame codec (``_framecodec.c``)
 computes the same values bit for bit in fewer passes; each function hands its arrays to the
 codec when it is built and takes them (stored words of up to 3 dimensions, C-contiguous
-outputs), and otherwise runs its numpy code.
+outputs), and otherwise runs its numpy code.  The environment variable ``C3DXR_NO_FRAMECODEC=1``,
+read at import, switches the codec off (``FRAMECODEC_STATUS`` says which code runs).
+
+Record layer: imports numpy and the other record modules, never xarray.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 from dataclasses import dataclass
 from types import ModuleType
@@ -21,11 +25,22 @@ import numpy as np
 
 from .processor import Processor
 
-framecodec: ModuleType | None
-try:  # the compiled frame codec: the same results as the numpy code here, in fewer passes
-    from . import _framecodec as framecodec
-except ImportError:  # built without a C compiler
-    framecodec = None
+NO_FRAMECODEC = "C3DXR_NO_FRAMECODEC"  # set to 1: the numpy code decodes even where the codec is built
+
+
+def _load_framecodec() -> tuple[ModuleType | None, str]:
+    """The compiled frame codec (the same results as the numpy code here, in fewer passes), or
+    None, and a line saying which code decodes and why."""
+    if os.environ.get(NO_FRAMECODEC, "") not in ("", "0"):
+        return None, f"numpy code ({NO_FRAMECODEC}={os.environ[NO_FRAMECODEC]} switched the compiled codec off)"
+    try:
+        from . import _framecodec
+    except ImportError as error:  # built without a C compiler, or for another Python
+        return None, f"numpy code (the compiled codec is not built: {error})"
+    return _framecodec, f"compiled codec ({_framecodec.LOOPS} loops, {_framecodec.__file__})"
+
+
+framecodec, FRAMECODEC_STATUS = _load_framecodec()
 
 _POINT_RANGE_ERROR = "coordinates exceed the int16 range at this POINT:SCALE"
 

@@ -242,6 +242,55 @@ def test_codec_refuses_mismatched_buffers():
         )
 
 
+@needs_codec
+@pytest.mark.parametrize(
+    "argument, value",
+    [
+        ("offset", np.zeros(2, np.float32)),  # one channel short
+        ("factor", np.ones(4, np.float32)),  # one channel too many
+        ("offset", None),
+        ("factor", None),
+        ("out", None),
+        ("offset", np.zeros(3, np.float64)),  # 8-byte items
+    ],
+)
+def test_decode_analogs_refuses_bad_arguments(argument, value):
+    """A missing or misfitting offset, factor or out is a ValueError naming it: the error path
+    releases only the buffers it got (it used to release uninitialised ones, and crash)."""
+    from c3dxr._records import _framecodec as codec
+
+    arguments = {"offset": np.zeros(3, np.float32), "factor": np.ones(3, np.float32), "out": np.empty(6, np.float32)}
+    arguments[argument] = value
+    with pytest.raises(ValueError, match=argument if value is not None else "required"):
+        codec.decode_analogs(
+            np.zeros((2, 1, 3), np.int16), codec.KIND_INT16, False, arguments["offset"], arguments["factor"], arguments["out"]
+        )
+
+
+@needs_codec
+@pytest.mark.parametrize("processor", sorted(PROCESSORS))
+@pytest.mark.parametrize("is_float", [False, True])
+@pytest.mark.parametrize("lead", [1, 3])
+def test_unaligned_frames_decode_alike(processor, is_float, lead, monkeypatch):
+    """Frames that start an odd number of bytes into the buffer (a DATA_START block followed by
+    odd-sized frames, or a file with odd leading bytes) leave every word unaligned: the codec
+    reads them as it reads aligned ones (run under UBSan in CI, which reports misaligned loads)."""
+    layout = FrameLayout(PROCESSORS[processor], is_float, 5, 2, 9)
+    rng = np.random.default_rng(lead)
+    frames = np.zeros(7, layout.dtype)
+    if is_float and processor == "dec":
+        frames["points"] = layout.processor.encode_float(rng.normal(0, 100, frames["points"].shape))
+        frames["analogs"] = layout.processor.encode_float(rng.normal(0, 100, frames["analogs"].shape))
+    else:
+        frames["points"] = rng.integers(-300, 300, frames["points"].shape)
+        frames["analogs"] = rng.integers(-3000, 3000, frames["analogs"].shape)
+    buffer = bytes(lead) + frames.tobytes()
+    unaligned = np.frombuffer(buffer, layout.dtype, offset=lead)
+    assert unaligned["analogs"].ctypes.data % 2 == 1  # the words really are unaligned
+    args = (np.full(9, 0.5), np.arange(9.0), 1.0)
+    both_ways(monkeypatch, unaligned["points"], unaligned["analogs"], layout, 0.1, args)
+
+
 @pytest.mark.parametrize("processor", sorted(PROCESSORS))
 @pytest.mark.parametrize("storage", ["float", "int"])
 def test_numpy_fallback_loads_the_same_dataset(processor, storage, tmp_path, monkeypatch):
