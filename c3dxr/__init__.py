@@ -1,7 +1,7 @@
 """c3dxr: C3D motion-capture files as labelled xarray Datasets.
 
 The public surface is this package's top level (:func:`open_dataset`, :func:`to_c3d`,
-:func:`open_trials`, the errors), the ``ds.c3d`` accessor, the xarray backend and the
+:func:`open_trials`, :func:`show_versions`, the errors), the ``ds.c3d`` accessor, the xarray backend and the
 command line; the analysis modules are :mod:`c3dxr.analysis`.  Everything but the errors
 and the accessor is imported on first use (PEP 562), so that ``import c3dxr.backend``, which
 xarray does for every installed engine, stays light.  The layers are described in
@@ -24,6 +24,7 @@ if TYPE_CHECKING:
     from .api import open_dataset, to_c3d
     from .opensim import open_mot, open_sto, open_trc
     from .trial import open_trials
+    from .versions import show_versions
 
 try:
     __version__ = version("c3dxr")
@@ -47,6 +48,7 @@ _LAZY = {
     "open_trc": ("c3dxr.opensim.trc", "open_trc"),
     "open_mot": ("c3dxr.opensim.sto", "open_sto"),
     "open_sto": ("c3dxr.opensim.sto", "open_sto"),
+    "show_versions": ("c3dxr.versions", "show_versions"),
 }
 
 
@@ -81,6 +83,7 @@ __all__ = [
     "opensim",
     "remove_stale_temporaries",
     "resample",
+    "show_versions",
     "table",
     "to_c3d",
 ]

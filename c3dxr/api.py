@@ -14,6 +14,7 @@ from ._records.sink import is_stream_target, write_target
 from ._records.source import describe, local_path
 from ._records.writer import ScaleMisfit, encode_file, write_file
 from .error import ErrorPolicy
+from .extras import require
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -48,7 +49,7 @@ def open_dataset(
         Variables to leave out.
     chunks
         As for :func:`xarray.open_dataset` (``{}`` for the natural chunks, ``"auto"``, a dict):
-        dask arrays instead of lazy numpy ones.
+        dask arrays instead of lazy numpy ones; needs dask (``c3dxr[dask]``).
     storage_options
         Options of a URL's filesystem (credentials, ``endpoint_url``, …), as fsspec takes them.
 
@@ -65,13 +66,15 @@ def open_dataset(
     FileNotFoundError
         No file at the path or URL.
     ImportError
-        A URL or OpenFile without fsspec (the message names the extra ``c3dxr[remote]``).
+        A URL or OpenFile without fsspec (the message names the extra ``c3dxr[remote]``), or
+        ``chunks`` without dask (``c3dxr[dask]``).
     TypeError
         ``source`` is none of the kinds above.
     """
     if chunks is not None:
         import xarray as xr
 
+        require("dask", "open_dataset(chunks=...)")
         if isinstance(source, (bytes, bytearray)):
             source = memoryview(source)  # xarray takes bytes for a path when it tokenizes the chunks
         return xr.open_dataset(

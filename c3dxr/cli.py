@@ -1,4 +1,4 @@
-"""The ``c3dxr`` command line: info, params, convert, validate and view C3D files.
+"""The ``c3dxr`` command line: info, params, convert, validate and view C3D files; doctor.
 
 Data goes to stdout, messages to stderr.  A user's mistake (a missing file, a malformed C3D
 file, an existing output without ``--overwrite``, an unknown format) ends with a one-line
@@ -33,12 +33,13 @@ from .analysis.resample import analog_rate, point_rate
 from .analysis.table import to_dataframe
 from .api import open_dataset, to_c3d, to_netcdf
 from .error import C3DError, C3DWarning
+from .extras import require
 from .opensim.transform import METRES, ROTATIONS
 
 OPENSIM_FORMATS = ("trc", "mot", "sto")  # written by c3dxr.opensim (see the OpenSim block below)
 FORMATS = ("nc", "zarr", "csv", "parquet", "c3d", *OPENSIM_FORMATS)
 LARGE_FILE = 64 << 20  # bytes from which a single conversion reports its progress
-REQUIRES = {"zarr": "zarr", "parquet": "pyarrow"}  # optional packages a format needs
+REQUIRES = {"zarr": "zarr", "parquet": "parquet"}  # the extra (c3dxr/extras.py) a format needs
 SHOWN_LABELS = 8  # labels listed by `info` before "…"
 VALUE_WIDTH = 40  # characters of a parameter value shown by `params`
 
@@ -318,9 +319,11 @@ def _written(target: Path, fmt: str, ds: xr.Dataset) -> list[Path]:
     return [target]
 
 
-def _require(module: str, fmt: str) -> None:
-    if importlib.util.find_spec(module) is None:
-        raise CLIError(f"writing {fmt} needs the {module} package, which is not installed (pip install {module})")
+def _require(extra: str, fmt: str) -> None:
+    try:
+        require(extra, f"writing {fmt}")
+    except ModuleNotFoundError as missing:
+        raise CLIError(str(missing)) from None
 
 
 def _netcdf(ds: xr.Dataset, target: Path) -> None:
@@ -536,6 +539,21 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- doctor: what this install runs -------------------------------------------------------------
+
+
+def cmd_doctor(args: argparse.Namespace) -> int:
+    """Print :func:`c3dxr.show_versions`; with ``--require-codec``, exit 1 unless the compiled
+    frame codec decodes (for checking a wheel or a build)."""
+    from ._records.frames import framecodec
+    from .versions import show_versions
+
+    show_versions()
+    if args.require_codec and framecodec is None:
+        raise CLIError("the compiled frame codec is not active (see the frame codec line above)")
+    return 0
+
+
 # -- command line -----------------------------------------------------------------------------
 
 
@@ -586,6 +604,14 @@ def parser() -> argparse.ArgumentParser:
     viewer.add_argument("--up", choices=("x", "y", "z"), default="z", help="the vertical lab axis (default z)")
     viewer.add_argument("--overwrite", action="store_true", help="replace OUT if it exists")
     viewer.set_defaults(run=cmd_view)
+
+    doctor = sub.add_parser(
+        "doctor",
+        help="versions, and which frame codec decodes",
+        description="Print the versions of c3dxr and its libraries, and whether the compiled frame codec is active.",
+    )
+    doctor.add_argument("--require-codec", action="store_true", help="exit 1 unless the compiled codec is active")
+    doctor.set_defaults(run=cmd_doctor)
     return p
 
 

@@ -16,6 +16,7 @@ import xarray as xr
 from ._records.source import is_url, needs_fsspec
 from .api import open_dataset
 from .error import C3DError, ErrorPolicy
+from .extras import require
 
 # Per-file dimensions whose entries mean different things in each trial: left out.
 PER_FILE_DIMS = ("event", "header_event")
@@ -99,6 +100,7 @@ def open_trials(
         return one(path).load()
 
     if parallel:
+        require("dask", "open_trials(parallel=True)")
         import dask
 
         task = one if chunks is not None else loaded
