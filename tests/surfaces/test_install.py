@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import io
+import json
 import os
 import re
 import shutil
@@ -208,3 +209,35 @@ def test_the_workflow_builds_what_pyproject_configures():
     pyproject = (ROOT / "pyproject.toml").read_text(encoding="utf-8")
     for arch in ("x86_64", "aarch64", "arm64", "AMD64"):
         assert f'"{arch}"' in pyproject
+
+
+def _editable_root() -> Path | None:
+    """The folder of an editable install of c3dxr, or None for a regular one.  (A build's
+    ``c3dxr.egg-info`` in the checkout is metadata too, without ``direct_url.json``.)"""
+    for distribution in importlib.metadata.distributions(name="c3dxr"):
+        direct_url = json.loads(distribution.read_text("direct_url.json") or "{}")
+        if direct_url.get("dir_info", {}).get("editable"):
+            return Path(c3dxr.__file__).resolve().parents[1]
+    return None
+
+
+def test_an_editable_install_wins_over_a_folder_named_c3dxr(tmp_path):
+    """A script run beside a clone whose folder is named c3dxr imports the installed package,
+    not that folder as an empty namespace package (the editable install's sys.path entry is
+    searched like any other, and a regular package beats a namespace portion)."""
+    root = _editable_root()
+    if root is None:
+        pytest.skip("c3dxr is not installed in editable mode here")
+    (tmp_path / "c3dxr" / "c3dxr").mkdir(parents=True)  # a clone's folder, as the script sees it
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    child = subprocess.run(
+        [sys.executable, "-c", "import c3dxr; print(c3dxr.__file__); c3dxr.open_dataset"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert child.returncode == 0, child.stderr
+    assert Path(child.stdout.strip()) == root / "c3dxr" / "__init__.py"
