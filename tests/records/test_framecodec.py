@@ -263,7 +263,12 @@ def test_decode_analogs_refuses_bad_arguments(argument, value):
     arguments[argument] = value
     with pytest.raises(ValueError, match=argument if value is not None else "required"):
         codec.decode_analogs(
-            np.zeros((2, 1, 3), np.int16), codec.KIND_INT16, False, arguments["offset"], arguments["factor"], arguments["out"]
+            np.zeros((2, 1, 3), np.int16),
+            codec.KIND_INT16,
+            False,
+            arguments["offset"],
+            arguments["factor"],
+            arguments["out"],
         )
 
 
