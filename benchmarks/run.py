@@ -772,12 +772,15 @@ def environment() -> dict[str, Any]:
         dirty = subprocess.run([*git, "status", "--porcelain", "--", "c3dxr"], capture_output=True, text=True).stdout
         commit = (commit + (" + uncommitted changes to c3dxr/" if dirty.strip() else "")) or None
     load = [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else None
+    from c3dxr._records.frames import FRAMECODEC_STATUS
+
     return {
         "machine": platform.platform(),
         "processor": platform.processor() or platform.machine(),
         "cpus": os.cpu_count(),
         "load_average": load,
         "versions": versions,
+        "frame codec": FRAMECODEC_STATUS,  # C3DXR_NO_FRAMECODEC=1 measures the numpy code
         "commit": commit,
     }
 
@@ -851,6 +854,7 @@ def main(argv: list[str] | None = None) -> int:
         f"load average {env['load_average']} at the start, {env['load_average_end']} at the end"
     )
     print("  " + ", ".join(f"{k} {v}" for k, v in env["versions"].items()) + f"; c3dxr at {env['commit']}")
+    print(f"  frame codec: {env['frame codec']}")
     print(
         f"  float / integer: {trial_layout.points} markers x {trial_layout.frames} frames at {RATE:g} Hz, "
         f"{trial_layout.channels} channels x {trial_layout.subsamples} subsamples; "
