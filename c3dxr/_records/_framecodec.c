@@ -1,9 +1,10 @@
 /* Compiled frame codec: the data section's words decoded in tight loops.
  *
- * The numpy functions of c3dxr/_records/frames.py define what every function here computes; this module
- * computes the same values, bit for bit, without the temporaries and repeated passes that
- * numpy needs (the tests compare the two on every corpus file and on generated words).  It is
- * optional: when it is not built (or C3DXR_NO_FRAMECODEC=1 is set), frames.py uses its numpy code.
+ * The numpy functions of c3dxr/_records/frames.py define what every function here computes;
+ * this module computes the same values, bit for bit, without the temporaries and repeated
+ * passes that numpy needs (the tests compare the two on every corpus file and on generated
+ * words).  It is optional: when it is not built, or C3DXR_NO_FRAMECODEC=1 is set, frames.py
+ * uses its numpy code.
  *
  * Stored words reach it as strided buffers (views of the memory-mapped file), described by a
  * word kind and a byte-swap flag:
@@ -113,7 +114,7 @@ INLINE float load_float(const char *p, int kind, int swap) {
 INLINE int16_t packed_word(float x, float y, float z, float w, int16_t iw, int is_int) {
     int finite = (fabsf(x) <= FLT_MAX) & (fabsf(y) <= FLT_MAX) & (fabsf(z) <= FLT_MAX);
     if (is_int)
-        return finite & (iw >= 0) ? iw : -1;
+        return (finite & (iw >= 0)) ? iw : -1;
     int valid = finite & (w > -1.0f) & ((w < 32768.0f) | (w >= 65536.0f));
     float clipped = w < 0.0f ? 0.0f : w;
     clipped = clipped < 2147483648.0f ? clipped : 0.0f;
@@ -462,9 +463,10 @@ static PyObject *word_masks(PyObject *self, PyObject *args) {
     Py_RETURN_NONE;
 }
 
-/* One native-order word of each kind as a float.  Samples lie wherever the data section put
- * them (an odd DATA_START offset or odd-sized frames leave them unaligned), so they are read
- * with memcpy, which compilers turn into plain unaligned loads. */
+/* One native-order word of each kind as a float.  Samples lie wherever the file's bytes put
+ * them in the map (a file whose C3D content starts an odd number of bytes in, after leading
+ * zero bytes, leaves every word unaligned), so they are read with memcpy, which compilers turn
+ * into plain unaligned loads, vectorised as before. */
 INLINE float native_float(const char *p) {
     float v;
     memcpy(&v, p, 4);

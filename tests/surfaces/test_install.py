@@ -198,6 +198,31 @@ def test_the_wheel_workflow_is_valid():
         assert done.returncode == 0, f"{checker[-1]}: {done.stdout}{done.stderr}"
 
 
+def test_the_cibuildwheel_configuration_is_valid():
+    """pyproject.toml's [tool.cibuildwheel] passes cibuildwheel's own schema, and cibuildwheel
+    reads from it the builds the workflow promises: CPython 3.10-3.14 on each platform."""
+    tomllib = pytest.importorskip("tomllib")  # Python 3.11+
+    pytest.importorskip("cibuildwheel")
+    jsonschema = pytest.importorskip("jsonschema")
+    from importlib.resources import files
+
+    schema = json.loads((files("cibuildwheel") / "resources" / "cibuildwheel.schema.json").read_text("utf-8"))
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["cibuildwheel"]
+    jsonschema.validate(config, schema)
+    cibuildwheel = [sys.executable, "-m", "cibuildwheel", "--print-build-identifiers", str(ROOT)]
+    pythons = {f"cp3{minor}" for minor in range(10, 15)}
+    for platform, tags in {
+        "linux": {"manylinux_x86_64", "manylinux_aarch64"},
+        "macos": {"macosx_arm64", "macosx_x86_64"},
+        "windows": {"win_amd64"},
+    }.items():
+        done = subprocess.run(
+            [*cibuildwheel, "--platform", platform], capture_output=True, text=True, timeout=120, check=False
+        )
+        assert done.returncode == 0, done.stderr
+        assert set(done.stdout.split()) == {f"{python}-{tag}" for python in pythons for tag in tags}, platform
+
+
 @pytest.mark.skipif(not WORKFLOW.is_file(), reason="the wheel workflow is not in this checkout")
 def test_the_workflow_builds_what_pyproject_configures():
     """The workflow's matrix covers the platforms and architectures pyproject.toml gives
