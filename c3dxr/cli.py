@@ -371,6 +371,8 @@ def cmd_convert(args: argparse.Namespace) -> int:
     _check_opensim_options(args, jobs[0][2])
     if jobs[0][2] in REQUIRES:
         _require(REQUIRES[jobs[0][2]], jobs[0][2])
+    if jobs[0][2] == "nc" and importlib.util.find_spec("netCDF4") is None:  # netCDF-4: scipy's netCDF-3 has no uint8
+        _require("netcdf", "nc")
     if len(jobs) > 1:
         args.output.mkdir(parents=True, exist_ok=True)
     status = 0

@@ -173,6 +173,19 @@ def test_convert_without_pyarrow_names_the_extra(tmp_path, monkeypatch, capsys):
     assert not (tmp_path / "t.parquet").exists()
 
 
+def test_convert_to_netcdf_without_a_netcdf4_library_names_the_extra(tmp_path, monkeypatch, capsys):
+    path = tmp_path / "t.c3d"
+    path.write_bytes(c3d_bytes(np.zeros((3, 1, 3))))
+    monkeypatch.setitem(sys.modules, "h5netcdf", None)
+    monkeypatch.setitem(sys.modules, "netCDF4", None)
+    assert main(["convert", str(path), "-o", str(tmp_path / "t.nc")]) == 1
+    err = capsys.readouterr().err
+    assert err.strip() == (
+        'c3dxr: error: writing nc needs the h5netcdf package, which is not installed: pip install "c3dxr[netcdf]"'
+    )
+    assert not (tmp_path / "t.nc").exists()
+
+
 def _workflow_checkers() -> list[list[str]]:
     checkers = []
     try:
