@@ -33,7 +33,7 @@ from .analysis.resample import analog_rate, point_rate
 from .analysis.table import to_dataframe
 from .api import open_dataset, to_c3d, to_netcdf
 from .error import C3DError, C3DWarning
-from .extras import require
+from .extras import installed, require
 from .opensim.transform import METRES, ROTATIONS
 
 OPENSIM_FORMATS = ("trc", "mot", "sto")  # written by c3dxr.opensim (see the OpenSim block below)
@@ -371,8 +371,6 @@ def cmd_convert(args: argparse.Namespace) -> int:
     _check_opensim_options(args, jobs[0][2])
     if jobs[0][2] in REQUIRES:
         _require(REQUIRES[jobs[0][2]], jobs[0][2])
-    if jobs[0][2] == "nc" and importlib.util.find_spec("netCDF4") is None:  # netCDF-4: scipy's netCDF-3 has no uint8
-        _require("netcdf", "nc")
     if len(jobs) > 1:
         args.output.mkdir(parents=True, exist_ok=True)
     status = 0
@@ -526,8 +524,8 @@ def cmd_view(args: argparse.Namespace) -> int:
     out: Path = args.output
     if out.exists() and not args.overwrite:
         raise CLIError(f"{out}: exists; use --overwrite to replace it")
-    if importlib.util.find_spec("plotly") is None:
-        raise CLIError('the viewer needs plotly, which is not installed: pip install "c3dxr[viewer]"')
+    if not installed("viewer"):
+        raise CLIError('the viewer needs the plotly package, which is not installed: pip install "c3dxr[viewer]"')
     from .view.viewer import view
 
     ds, repairs = _open(args.file, load=True)

@@ -1,13 +1,17 @@
 """The optional dependencies: which extra of ``pip install "c3dxr[NAME]"`` brings each, and the
 error that names the extra when a feature needs a package that is not installed.
 
-A surface module (beside :mod:`c3dxr.api` and :mod:`c3dxr.cli`); imports only the standard
-library, so that asking whether a package is there never imports it.
+A surface module (beside :mod:`c3dxr.api` and :mod:`c3dxr.cli`, used by :mod:`c3dxr.view` and
+:mod:`c3dxr.analysis.optional` too);
+imports only the standard library, and an optional package only when :func:`require` is asked
+for it.
 """
 
 from __future__ import annotations
 
+import importlib
 import importlib.util
+from types import ModuleType
 from typing import NamedTuple
 
 
@@ -23,7 +27,10 @@ EXTRAS = {
     "dask": Extra("dask", ("dask", "distributed"), "lazy chunked arrays (chunks=...), open_trials(parallel=True)"),
     "zarr": Extra("zarr", ("zarr",), "zarr output (c3dxr convert -f zarr)"),
     "parquet": Extra("pyarrow", ("pyarrow",), "parquet output (c3dxr convert -f parquet)"),
-    "netcdf": Extra("h5netcdf", ("h5netcdf",), "netCDF-4 output (ds.to_netcdf, c3dxr convert -f nc)"),
+    "plot": Extra("matplotlib", ("matplotlib",), "quick plots (ds.c3d.plot, plot_cycles, plot_forces)"),
+    "viewer": Extra("plotly", ("plotly",), "the 3D viewer (ds.c3d.view, c3dxr view)"),
+    "analysis": Extra("scipy", ("scipy",), "filters, gap fills and EMG (ds.c3d.lowpass, fill_gaps, emg_*)"),
+    "remote": Extra("fsspec", ("fsspec", "aiohttp", "s3fs"), "URLs, archives and object stores (https://, s3://)"),
 }
 
 
@@ -32,8 +39,8 @@ def installed(extra: str) -> bool:
     return importlib.util.find_spec(EXTRAS[extra].module) is not None
 
 
-def require(extra: str, feature: str) -> None:
-    """Check that the package ``feature`` needs is installed.
+def require(extra: str, feature: str, module: str | None = None) -> ModuleType:
+    """Import an optional dependency, or say which extra installs it.
 
     Parameters
     ----------
@@ -41,15 +48,24 @@ def require(extra: str, feature: str) -> None:
         The extra that brings it, a key of :data:`EXTRAS`.
     feature
         What the caller is about to do, for the message (``"writing zarr"``).
+    module
+        The module to import (``"matplotlib.pyplot"``); by default the extra's own.
+
+    Returns
+    -------
+    ModuleType
+        The imported module.
 
     Raises
     ------
     ModuleNotFoundError
         When it is not installed, with a message naming the extra to install.
     """
-    if not installed(extra):
-        module = EXTRAS[extra].module
+    name = EXTRAS[extra].module if module is None else module
+    try:
+        return importlib.import_module(name)
+    except ImportError as error:
+        top = name.split(".")[0]
         raise ModuleNotFoundError(
-            f'{feature} needs the {module} package, which is not installed: pip install "c3dxr[{extra}]"',
-            name=module,
-        )
+            f'{feature} needs the {top} package, which is not installed: pip install "c3dxr[{extra}]"', name=top
+        ) from error

@@ -1,14 +1,16 @@
 """The optional dependencies of the analysis modules, imported when a function needs them.
 
-Layer: analysis; imports only the standard library.  scipy is the ``analysis`` extra
+Layer: analysis; imports only the standard library and :mod:`c3dxr.extras` (which names the
+extras in its errors).  scipy is the ``analysis`` extra
 (``pip install "c3dxr[analysis]"``): the filters, the spline and pattern fills and the EMG
 steps need it, the rest of c3dxr does not.
 """
 
 from __future__ import annotations
 
-import importlib
 from types import ModuleType
+
+from ..extras import require
 
 
 def scipy_module(name: str) -> ModuleType:
@@ -29,7 +31,4 @@ def scipy_module(name: str) -> ModuleType:
     ImportError
         scipy is not installed; the message says ``pip install "c3dxr[analysis]"``.
     """
-    try:
-        return importlib.import_module(f"scipy.{name}")
-    except ImportError as exc:
-        raise ImportError(f'this needs scipy.{name}, which is not installed: pip install "c3dxr[analysis]"') from exc
+    return require("analysis", f"this (scipy.{name})", f"scipy.{name}")

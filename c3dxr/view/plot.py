@@ -26,7 +26,7 @@ from ..analysis.event import cycles as stacked_cycles
 from ..analysis.event import events as event_table
 from ..analysis.forceplate import forces as plate_forces
 from ..analysis.resample import analog_rate, flat_analogs
-from . import require
+from ..extras import require
 
 SIDE_COLOURS = {"left": "tab:red", "right": "tab:green"}  # the usual gait-lab colours
 OTHER_SIDE = "tab:gray"
@@ -42,7 +42,7 @@ POINT_KINDS = {
 
 
 def _pyplot() -> Any:
-    return require("matplotlib.pyplot", "plot", "c3dxr's plots")
+    return require("plot", "c3dxr's plots", "matplotlib.pyplot")
 
 
 def _strings(value: Any) -> list[str]:

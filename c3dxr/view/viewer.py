@@ -35,7 +35,7 @@ from ..analysis.forceplate import forces as plate_forces
 from ..analysis.forceplate import read_plates
 from ..analysis.resample import point_rate
 from ..error import C3DError
-from . import require
+from ..extras import require
 
 MISSING = -32768  # the 16-bit code of a missing marker
 STEPS = 65534  # grid steps per axis at most: codes -32767 .. 32767
@@ -338,7 +338,7 @@ def view(
     KeyError
         A link naming a point the Dataset lacks.
     """
-    offline = require("plotly.offline", "viewer", "ds.c3d.view")
+    offline = require("viewer", "ds.c3d.view", "plotly.offline")
     return Viewer(
         page(payload(ds, links=links, up=up, title=title, resolution=resolution), offline.get_plotlyjs()), height=height
     )

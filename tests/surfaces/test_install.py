@@ -147,10 +147,24 @@ def test_extras_are_declared_as_c3dxr_names_them():
         assert set(spec.distributions) <= brought, (extra, brought)
 
 
-def test_a_missing_extra_is_named(monkeypatch):
-    monkeypatch.setitem(sys.modules, "zarr", None)  # find_spec then reports it missing
-    with pytest.raises(ModuleNotFoundError, match=re.escape('pip install "c3dxr[zarr]"')):
-        require("zarr", "writing zarr")
+@pytest.mark.parametrize("extra", sorted(EXTRAS))
+def test_a_missing_extra_is_named(extra, monkeypatch):
+    module = EXTRAS[extra].module
+    for name in [m for m in sys.modules if m == module or m.startswith(module + ".")] + [module]:
+        monkeypatch.setitem(sys.modules, name, None)  # the import then fails as if not installed
+    with pytest.raises(ModuleNotFoundError, match=re.escape(f'pip install "c3dxr[{extra}]"')) as missing:
+        require(extra, "this feature")
+    assert str(missing.value).startswith(f"this feature needs the {module} package, which is not installed")
+
+
+def test_plots_without_matplotlib_name_the_extra(tmp_path, monkeypatch):
+    path = tmp_path / "t.c3d"
+    path.write_bytes(c3d_bytes(np.zeros((3, 1, 3)), point_labels=["A"]))
+    ds = c3dxr.open_dataset(path).load()
+    for name in [m for m in sys.modules if m == "matplotlib" or m.startswith("matplotlib.")] + ["matplotlib"]:
+        monkeypatch.setitem(sys.modules, name, None)
+    with pytest.raises(ModuleNotFoundError, match=re.escape('pip install "c3dxr[plot]"')):
+        ds.c3d.plot("A")
 
 
 def test_chunks_without_dask_names_the_extra(tmp_path, monkeypatch):
@@ -171,19 +185,6 @@ def test_convert_without_pyarrow_names_the_extra(tmp_path, monkeypatch, capsys):
         'c3dxr: error: writing parquet needs the pyarrow package, which is not installed: pip install "c3dxr[parquet]"'
     )
     assert not (tmp_path / "t.parquet").exists()
-
-
-def test_convert_to_netcdf_without_a_netcdf4_library_names_the_extra(tmp_path, monkeypatch, capsys):
-    path = tmp_path / "t.c3d"
-    path.write_bytes(c3d_bytes(np.zeros((3, 1, 3))))
-    monkeypatch.setitem(sys.modules, "h5netcdf", None)
-    monkeypatch.setitem(sys.modules, "netCDF4", None)
-    assert main(["convert", str(path), "-o", str(tmp_path / "t.nc")]) == 1
-    err = capsys.readouterr().err
-    assert err.strip() == (
-        'c3dxr: error: writing nc needs the h5netcdf package, which is not installed: pip install "c3dxr[netcdf]"'
-    )
-    assert not (tmp_path / "t.nc").exists()
 
 
 def _workflow_checkers() -> list[list[str]]:
