@@ -1,4 +1,4 @@
-"""The ``ds.c3d`` accessor: C3D operations on any Dataset of the design.md §1 shape."""
+"""The ``ds.c3d`` accessor: C3D operations on any Dataset of the shape of docs/data-model.md."""
 
 from __future__ import annotations
 

@@ -24,7 +24,7 @@ POINT_TYPES = {
     "REACTIONS": ("reaction", "REACTION_UNITS"),
 }
 
-# Parameters stored as unsigned 16-bit numbers (counts and pointers, guide §5.4).
+# Parameters stored as unsigned 16-bit numbers (counts and pointers, docs/format.md §5.4).
 UNSIGNED_PARAMETERS = {
     ("POINT", "USED"),
     ("POINT", "FRAMES"),

@@ -1,4 +1,4 @@
-"""Records to Dataset (design.md §1).
+"""Records to Dataset.
 
 Parameters become ``ds.attrs["GROUP:NAME"]`` values in the netCDF-safe normal form of
 :mod:`.attributes`, except those the Dataset's coordinates already say (counts, labels,
@@ -343,6 +343,6 @@ class _Builder:
 
 
 def dataset_from_file(c3d: C3DFile) -> xr.Dataset:
-    """The Dataset of an open :class:`C3DFile` (design.md §1), its data variables lazy: they
+    """The Dataset of an open :class:`C3DFile`, its data variables lazy: they
     read the file (again) when indexed or loaded."""
     return _Builder(c3d).build()

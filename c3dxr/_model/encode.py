@@ -38,8 +38,8 @@ from .attributes import (
     unique_labels,
 )
 
-SPLIT = 255  # entries per LABELS, LABELS2, … (guide §7.1)
-INT16_FIT = 32000  # |stored| aimed at when a scale is chosen (guide §6.2)
+SPLIT = 255  # entries per LABELS, LABELS2, … (docs/format.md §7.1)
+INT16_FIT = 32000  # |stored| aimed at when a scale is chosen (docs/format.md §6.2)
 STORAGES = ("float", "integer")
 
 
@@ -513,7 +513,7 @@ class _Encoder:
         if n == 0 and self.section.get(group, "TIMES") is None:
             return  # no event to write, and a group without TIMES (if any) is kept as it is
         times = np.asarray(ds["event_time"].values, dtype=np.float64) if "event_time" in ds.coords else np.zeros(n)
-        minutes = np.floor(times / 60.0)  # [minutes, seconds] pairs (guide §7.5)
+        minutes = np.floor(times / 60.0)  # [minutes, seconds] pairs (docs/format.md §7.5)
         pairs = np.stack([minutes, times - 60.0 * minutes], axis=1).reshape(-1)
         self.put_value(group, "USED", n, INT)
         if self.wants(group, "TIMES", n > 0):
@@ -543,7 +543,7 @@ class _Encoder:
         return bool(np.isfinite(ratio) and ratio > 0 and abs(ratio - round(ratio)) > 1e-3 * ratio)
 
     def _analog_per_frame(self) -> int:
-        """Header word 10, equal to ANALOG:RATE / POINT:RATE as written (guide §9.2): the
+        """Header word 10, equal to ANALOG:RATE / POINT:RATE as written (docs/format.md §9.2): the
         subsamples, or 0 for a file without channels whose ANALOG:RATE is 0 or absent (such
         files store 0; readers take it for 1)."""
         stored = self.section.get("ANALOG", "RATE")

@@ -1,7 +1,7 @@
 """The 3D/analog data section: frame layout, and its words decoded and encoded.
 
 A frame is ``point_count`` records of four words (X, Y, Z, W) followed by ``subsamples`` x
-``channel_count`` analog words (format guide §6).  One structured dtype describes a frame, so a
+``channel_count`` analog words (docs/format.md §6).  One structured dtype describes a frame, so a
 block of frames is a single ``np.frombuffer`` and every conversion is a whole-array operation.
 
 The numpy code here defines every conversion.  The compiled frame codec (``_framecodec.c``)
@@ -84,7 +84,7 @@ def _word_valid(raw: np.ndarray, layout: FrameLayout) -> tuple[np.ndarray, np.nd
     """The fourth word of each point record as stored (a view, or decoded for DEC) and where it
     marks a valid point.
 
-    The word is an int16, or in float storage a float holding one (§6.3), negative for an
+    The word is an int16, or in float storage a float holding one (docs/format.md §6.3), negative for an
     invalid point.  In float files 32768..65535 is the int16 word written unsigned, so negative:
     Vicon Workstation writes missing points as 65535.0 at (0, 0, 0).  Beyond 16 bits only the
     sign counts.

@@ -1,6 +1,6 @@
 """The header section (block 1): decode_header / encode_header.
 
-The header is one 512-byte block of 16-bit words (format guide §3).  Its layout is one numpy
+The header is one 512-byte block of 16-bit words (docs/format.md §3).  Its layout is one numpy
 structured dtype per processor type, so decoding and encoding are the same table read in two
 directions.  Reserved words are kept as raw bytes so that a rewrite preserves them.
 """

@@ -1,6 +1,6 @@
 """The parameter section: decode_parameters / encode_parameters.
 
-Records are groups and parameters in file order (format guide §5).  A record's position of the
+Records are groups and parameters in file order (docs/format.md §5).  A record's position of the
 next record comes from its offset field, read unsigned; parsing stops on a zero offset, a zero
 name length, or the end of the bytes it may use.  Values are numpy arrays in the parameter's
 own shape (Fortran order), char arrays as ``bytes`` strings with the first dimension as the

@@ -135,7 +135,7 @@ class C3DFile:
     # -- sections -------------------------------------------------------------------------
 
     def _find_base(self) -> int:
-        """Offset of the header: 0, or past leading zero bytes (a Vicon quirk, guide §8)."""
+        """Offset of the header: 0, or past leading zero bytes (a Vicon quirk, docs/format.md §8)."""
         if self.size < 2:
             raise C3DError(f"{self.name}: {self.size} bytes is too short for a C3D header")
         limit = min(self.size, 64 * BLOCK)
@@ -389,7 +389,7 @@ class C3DFile:
         return start if start is not None else self.header.first_frame
 
     def _declared_frames(self) -> int:
-        """Frame count from the parameters (guide §7.1.1), before checking the file size."""
+        """Frame count from the parameters (docs/format.md §7.1.1), before checking the file size."""
         h, name = self.header, self.name
         header_count = h.last_frame - h.first_frame + 1 if h.last_frame >= h.first_frame else 0
         p = self.parameter("POINT", "FRAMES")
@@ -427,7 +427,7 @@ class C3DFile:
         return n
 
     def _data_offset(self, parameter_block: int) -> int:
-        """File offset of the data section: POINT:DATA_START or header word 9 (guide §6.5)."""
+        """File offset of the data section: POINT:DATA_START or header word 9 (docs/format.md §6.5)."""
         h, name = self.header, self.name
         section_end = parameter_block + 1  # the parameter section is at least one block
 

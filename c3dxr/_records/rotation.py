@@ -15,7 +15,7 @@ from .processor import Processor
 
 @dataclass
 class RotationDescription:
-    """The ROTATION data section (C-Motion, guide §7.7): per frame, ``subsamples`` x ``segments``
+    """The ROTATION data section (C-Motion, docs/format.md §7.7): per frame, ``subsamples`` x ``segments``
     records of 17 floats, a 4x4 local-to-lab transform stored column-major and a reliability."""
 
     processor: Processor

@@ -3,7 +3,7 @@
 Events live in the Dataset along the ``event`` dimension (``event_time`` in seconds on the
 ``time`` clock, ``event_label``, ``event_context``).  An event at time ``t`` falls on frame
 ``round(t × POINT:RATE) + 1`` in the file's absolute frame numbers (Nexus / BTK convention,
-c3d-format.md §7.5; rounding half up as BTK's ``floor(t · rate + 1.5)``), i.e. on the frame
+docs/format.md §7.5; rounding half up as BTK's ``floor(t · rate + 1.5)``), i.e. on the frame
 whose ``time`` is nearest ``t``.
 
 An event argument (``start``, ``end``, ``at``) is either a time in seconds or an event label:

@@ -1,7 +1,7 @@
 """Force platforms: ground reaction force, moment, centre of pressure and free moment in the lab.
 
 :func:`forces` turns the FORCE_PLATFORM group and the analog channels of a Dataset into one
-Dataset with a ``platform`` dimension, at the analog rate (c3d-format.md §7.4).
+Dataset with a ``platform`` dimension, at the analog rate (docs/format.md §7.4).
 
 Layout.  Every variable is ``(frame, subsample, platform, axis)`` (``free_moment`` too: a lab
 vector), the dims of ``analogs`` with ``channel`` replaced by ``platform`` and ``axis``: the

@@ -1,6 +1,6 @@
 """Resampling between the point rate and the analog rate.
 
-A Dataset of the design.md §1 shape stores analog data as (frame, subsample, channel): the
+A Dataset of the shape of docs/data-model.md stores analog data as (frame, subsample, channel): the
 samples of one 3D frame side by side.  This module moves between that layout and the others an
 analysis needs:
 
@@ -87,7 +87,7 @@ def _header_fields(ds: xr.Dataset) -> dict[str, Any]:
 
 def frame_origin(ds: xr.Dataset) -> int:
     """The frame whose time is 0: ``frame = round(time × POINT:RATE) + origin`` (1 for the files
-    that count frames from 1, c3d-format.md §7.5)."""
+    that count frames from 1, docs/format.md §7.5)."""
     if "frame" in ds.coords and ds.sizes.get("frame", 0) and "time" in ds.coords and ds["time"].ndim == 1:
         t0 = float(ds["time"].values[0])
         try:

@@ -13,7 +13,7 @@
 trip is exact: values and dtype, labels, frame numbers, ``time``, and the coordinates along the
 column dimensions (units, descriptions, …), which ride in ``DataFrame.attrs`` together with
 POINT:RATE, ANALOG:RATE and the variable's attributes.  A table that lost those attrs (written
-to CSV, say) still comes back: frames from ``round(time × POINT:RATE) + 1`` (c3d-format.md §7.5),
+to CSV, say) still comes back: frames from ``round(time × POINT:RATE) + 1`` (docs/format.md §7.5),
 the rate from the time step when not given.
 """
 

@@ -213,7 +213,7 @@ def _open(row: dict[str, str]) -> xr.Dataset:
 
 def _pyc3d_events(path: Path) -> tuple[pd.DataFrame, float]:
     """label, context, time of every event, from py-c3d's EVENT parameters, with frame numbers
-    by hand: floor(t × POINT:RATE + 0.5) + 1 (c3d-format.md §7.5)."""
+    by hand: floor(t × POINT:RATE + 0.5) + 1 (docs/format.md §7.5)."""
     import c3d
 
     with open(path, "rb") as handle, warnings.catch_warnings():

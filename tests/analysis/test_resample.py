@@ -19,7 +19,7 @@ ANALOG_RATE = POINT_RATE * SUBSAMPLES
 
 
 def _trial(analogs: np.ndarray, points: np.ndarray | None = None, *, first: int = 1) -> xr.Dataset:
-    """A Dataset of the §1 shape from (frame, subsample, channel) analogs and (frame, point, 3) points."""
+    """A Dataset of the docs/data-model.md shape from (frame, subsample, channel) analogs and (frame, point, 3) points."""
     n_frames = analogs.shape[0]
     if points is None:
         points = np.zeros((n_frames, 1, 3), np.float32)

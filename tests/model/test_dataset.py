@@ -1,4 +1,4 @@
-"""Model layer: the Dataset contract of design.md §1, the xarray backend and netCDF round trips."""
+"""Model layer: the Dataset contract of docs/data-model.md, the xarray backend and netCDF round trips."""
 
 from __future__ import annotations
 
@@ -40,7 +40,7 @@ def _sample_row() -> dict[str, str]:
 
 @pytest.mark.parametrize("row", corpus_params())
 def test_contract(row: dict[str, str]) -> None:
-    """Dims, variables, dtypes and coordinates as design.md §1 names them."""
+    """Dims, variables, dtypes and coordinates as docs/data-model.md names them."""
     ds = _open(row)
     rotations = {"rotations", "rotation_reliability"} if "ROTATION" in row["notes"] else set()
     assert set(ds.data_vars) == {"points", "residuals", "camera_masks", "analogs"} | rotations

@@ -1,4 +1,4 @@
-"""Generated files for what the real corpus lacks (design.md §3), written by the peers' writers
+"""Generated files for what the real corpus lacks (docs/internals.md §6), written by the peers' writers
 (py-c3d ``Writer``, ezc3d) and by ``tests/support/synthetic.py`` (c3dxr's own encoders).
 
 (a) more than 65535 frames: POINT:LONG_FRAMES, TRIAL fields, or POINT:FRAMES = 65535 read to
@@ -9,8 +9,8 @@
     sample08 files, which are one trial stored in each of those ways;
 (e) DEC (VAX F) float parameters: zero, negative and tiny values exactly.
 
-Expected values are the arrays given to the writers, or arithmetic from the format guide
-(c3d-format.md) written beside each test.
+Expected values are the arrays given to the writers, or arithmetic from the format notes
+(docs/format.md) written beside each test.
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ def _open(tmp_path: Path, data: bytes, name: str = "generated.c3d", errors: str 
 
 
 def _data_offset(data: bytes, processor: str = "intel") -> int:
-    """Byte offset of the data section from header word 9 (guide §3), read by hand."""
+    """Byte offset of the data section from header word 9 (docs/format.md §3), read by hand."""
     (block,) = struct.unpack(ENDIAN[processor] + "H", data[16:18])
     return (block - 1) * 512
 
@@ -68,8 +68,8 @@ def _recording(rng: np.random.Generator, frames: int, points: int, scale: float 
 
 def test_long_file_written_by_pyc3d(tmp_path: Path) -> None:
     # py-c3d's Writer stores POINT:FRAMES = 65535, POINT:LONG_FRAMES = n (float) and the TRIAL
-    # fields (guide §9, "what the peers emit").  2 float points + 1 float channel = 36 bytes a
-    # frame (guide §6.1), so the padding of the last block can hold whole frames of zeros.
+    # fields (docs/format.md §9, "what the peers emit").  2 float points + 1 float channel = 36 bytes a
+    # frame (docs/format.md §6.1), so the padding of the last block can hold whole frames of zeros.
     rng = np.random.default_rng(1)
     points = np.zeros((LONG, 2, 5), np.float32)
     points[..., :3] = rng.uniform(-500, 500, (LONG, 2, 3))
@@ -98,7 +98,7 @@ def test_long_file_written_by_pyc3d(tmp_path: Path) -> None:
 
 def test_long_file_written_by_ezc3d(tmp_path: Path) -> None:
     # ezc3d writes POINT:FRAMES = 0xFFFF with neither LONG_FRAMES nor TRIAL and reads to the end
-    # of the file (guide §8, ezc3d #303/#308): the reader must drop the zero frames of padding.
+    # of the file (docs/format.md §8, ezc3d #303/#308): the reader must drop the zero frames of padding.
     rng = np.random.default_rng(2)
     xyz = rng.uniform(-500, 500, (3, 2, LONG))
     c = ezc3d.c3d()
@@ -121,8 +121,8 @@ def test_long_file_written_by_ezc3d(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("variant", "extra", "first_frame"),
     [
-        ("long_frames", {}, 1),  # FRAMES 65535, LONG_FRAMES and TRIAL (guide §9.7)
-        ("trial_only", {"POINT:LONG_FRAMES": None}, 7),  # TRIAL end - start + 1 (§7.1.1 step 3)
+        ("long_frames", {}, 1),  # FRAMES 65535, LONG_FRAMES and TRIAL (docs/format.md §9.7)
+        ("trial_only", {"POINT:LONG_FRAMES": None}, 7),  # TRIAL end - start + 1 (docs/format.md §7.1.1 step 3)
         # FRAMES 65535 alone: read to the end of the file, less the padding
         (
             "to_end_of_file",
@@ -141,14 +141,14 @@ def test_long_file_synthetic(tmp_path: Path, processor: str, variant: str, extra
     ds = _open(tmp_path, data)
     assert ds.sizes["frame"] == LONG
     assert ds.frame.values[0] == first_frame and ds.frame.values[-1] == first_frame + LONG - 1
-    scale = 1000.0 / 32000  # synthetic.py's integer scale: max |coordinate| / 32000 (guide §9.3)
+    scale = 1000.0 / 32000  # synthetic.py's integer scale: max |coordinate| / 32000 (docs/format.md §9.3)
     np.testing.assert_allclose(ds.points.values, xyz, atol=scale, equal_nan=True)
 
 
 @pytest.mark.parametrize(("first_frame", "frames"), [(60000, 10000), (100000, 10)])
 def test_frame_numbers_past_65535(tmp_path: Path, first_frame: int, frames: int) -> None:
     # Fewer than 65535 frames whose numbers go past 65535: header word 5 (and word 4) clip at
-    # 65535, TRIAL holds the real range (guide §3 notes), POINT:FRAMES the count.  That the
+    # 65535, TRIAL holds the real range (docs/format.md §3 notes), POINT:FRAMES the count.  That the
     # header range then disagrees with POINT:FRAMES is no quirk (errors="raise" must accept it).
     xyz = _recording(np.random.default_rng(9), frames, 2)
     data = c3d_bytes(xyz, first_frame=first_frame)
@@ -171,7 +171,7 @@ def test_padding_is_not_counted_as_frames(tmp_path: Path, storage: str) -> None:
 
 
 def test_exactly_65535_frames_without_long_frames(tmp_path: Path) -> None:
-    # POINT:FRAMES = 65535 with no LONG_FRAMES nor TRIAL is a genuine 65535 (§7.1.1 step 3).
+    # POINT:FRAMES = 65535 with no LONG_FRAMES nor TRIAL is a genuine 65535 (docs/format.md §7.1.1 step 3).
     xyz = _recording(np.random.default_rng(5), 65535, 1)
     extra = {"POINT:LONG_FRAMES": None, "TRIAL:ACTUAL_START_FIELD": None, "TRIAL:ACTUAL_END_FIELD": None}
     data = c3d_bytes(xyz, storage="int", extra=extra)
@@ -199,7 +199,7 @@ def test_many_points_and_channels_written_by_ezc3d(tmp_path: Path) -> None:
     path = tmp_path / "ezc3d_many.c3d"
     c.write(str(path))
 
-    with C3DFile.open(path) as f:  # ezc3d split the labels at 255 (guide §7.1)
+    with C3DFile.open(path) as f:  # ezc3d split the labels at 255 (docs/format.md §7.1)
         assert f.parameter("POINT", "LABELS").dims[1] == 255
         assert f.parameter("POINT", "LABELS2").dims[1] == n_points - 255
         assert f.parameter("ANALOG", "LABELS2").dims[1] == n_channels - 255
@@ -252,7 +252,7 @@ STORED = np.array(  # uint16 samples as stored, (frame, subsample, channel)
         [[65535, 0, 40000], [1, 39999, 0]],
     ]
 )
-OFFSETS = np.array([32768, 40000, 0])  # > 32767: only meaningful read as uint16 (guide §6.4)
+OFFSETS = np.array([32768, 40000, 0])  # > 32767: only meaningful read as uint16 (docs/format.md §6.4)
 SCALES = np.array([0.01, 0.5, 2.0])
 GEN_SCALE = 0.5
 
@@ -274,7 +274,7 @@ def test_unsigned_analogs(tmp_path: Path, processor: str) -> None:
         unsigned=True,
     )
     # The file holds exactly these uint16 words (read by hand: one int point, 8 bytes, then
-    # 2 x 3 samples per frame, guide §6.1).
+    # 2 x 3 samples per frame, docs/format.md §6.1).
     e = ENDIAN[processor]
     frame = np.dtype([("point", e + "i2", (4,)), ("analog", e + "u2", (2, 3))])
     raw = np.frombuffer(data, frame, count=2, offset=_data_offset(data, processor))
@@ -287,7 +287,7 @@ def test_unsigned_analogs(tmp_path: Path, processor: str) -> None:
     np.testing.assert_allclose(ds.analogs.values, expected, rtol=1e-6)
     np.testing.assert_array_equal(ds.channel_offset.values, OFFSETS)
 
-    # py-c3d honours FORMAT = UNSIGNED too (guide §6.4)
+    # py-c3d honours FORMAT = UNSIGNED too (docs/format.md §6.4)
     peer = decode_pyc3d(tmp_path / "generated.c3d")
     np.testing.assert_allclose(peer.analogs, expected, rtol=1e-6)
 
@@ -346,7 +346,7 @@ def _six_files() -> tuple[dict[tuple[str, str], bytes], dict[str, np.ndarray], f
 def test_six_combinations_decode_equal(tmp_path: Path) -> None:
     files, record, scale = _six_files()
     decoded = {key: _open(tmp_path, data, f"{key[0]}-{key[1]}.c3d") for key, data in files.items()}
-    step = scale  # integer coordinates are round(value / |SCALE|): within step / 2 (guide §6.2)
+    step = scale  # integer coordinates are round(value / |SCALE|): within step / 2 (docs/format.md §6.2)
     analog_step = record["analog_scale"] * 2.0  # SCALE * GEN_SCALE per channel
     for (processor, storage), ds in decoded.items():
         assert ds.attrs["c3d_processor"] == processor
@@ -413,7 +413,7 @@ def test_sample01_six_files_decode_equal() -> None:
             np.testing.assert_array_equal(ds[name].values, same[name].values, err_msg=f"{key} {name}")
         # Integer against real storage.  The real files hold the integer trial converted to
         # floats, so a coordinate can differ by at most half an integer step |POINT:SCALE| / 2
-        # (a writer rounds value / scale to the nearest integer, guide §6.2 / §9.9), and an
+        # (a writer rounds value / scale to the nearest integer, docs/format.md §6.2 / §9.9), and an
         # analog sample by half a step SCALE * GEN_SCALE of its channel.  (In these files the
         # decoded values turn out identical; the bound is what the format promises.)
         np.testing.assert_array_equal(np.isnan(ds.points.values), np.isnan(ref.points.values))
@@ -429,7 +429,7 @@ def test_sample01_six_files_decode_equal() -> None:
 def test_sample08_files_decode_equal_to_eb015pi() -> None:
     # Sample08 is Eb015pi with the sections moved: TESTBPI puts the parameters at block 11 and
     # the data at block 20, TESTCPI has foreign blocks between parameters and data, TESTDPI
-    # puts the parameters at block 7 (guide §2).  Located through the pointers, the parameters
+    # puts the parameters at block 7 (docs/format.md §2).  Located through the pointers, the parameters
     # and frames are those of Eb015pi, except POINT:DATA_START, which follows the data.
     ref_path = _corpus("c3d.org/sample01/Eb015pi.c3d")
     ref = _load(ref_path)
@@ -460,7 +460,7 @@ def _parameter_values(path: Path) -> dict[tuple[str, str], tuple]:
 
 # -- (e) DEC float parameters ----------------------------------------------------------------
 
-DEC_VALUES = {  # value: its VAX F bytes, by hand from guide §4.1
+DEC_VALUES = {  # value: its VAX F bytes, by hand from docs/format.md §4.1
     # 0 is the all-zero word (e = 0, sign clear)
     0.0: "00 00 00 00",
     # -2.5 = -(1 + 2**21 / 2**23) * 2**(130 - 129): w0 = 0x8000 | 130 << 7 | 0x20 = 0xC120
@@ -490,7 +490,7 @@ def test_dec_float_parameters_decode_exactly(tmp_path: Path) -> None:
         assert f.real("TEST", "SCALAR_NEG") == -2.5
         assert f.real("POINT", "SCALE") == -1.0 and f.header.scale == -1.0
         assert f.real("POINT", "RATE") == 100.0 and f.header.frame_rate == 100.0
-    assert data[12:16] == bytes.fromhex("80 C0 00 00")  # header scale -1.0 in VAX F (§4.1)
+    assert data[12:16] == bytes.fromhex("80 C0 00 00")  # header scale -1.0 in VAX F (docs/format.md §4.1)
     ds = _open(tmp_path, data)
     np.testing.assert_array_equal(ds.attrs["TEST:VALUES"], values)
 

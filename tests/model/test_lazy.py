@@ -1,5 +1,5 @@
 """Lazy reading: selections on the lazy Dataset equal the same selections on the loaded one,
-also through dask and after pickling (issue 4)."""
+also through dask and after pickling."""
 
 from __future__ import annotations
 

@@ -224,7 +224,7 @@ def test_more_than_255_points_and_channels(tmp_path) -> None:
 
 
 def test_more_than_65535_frames(tmp_path) -> None:
-    """POINT:FRAMES 65535 + LONG_FRAMES + TRIAL fields, header words 4-5 clipped (guide §9.7);
+    """POINT:FRAMES 65535 + LONG_FRAMES + TRIAL fields, header words 4-5 clipped (docs/format.md §9.7);
     c3dxr and py-c3d read the true count back."""
     n_frames = 65540
     ds = _zeros(n_frames, 1, 1)
@@ -440,7 +440,7 @@ def test_accessor_writes_and_shapes_parameters(tmp_path) -> None:
     ds.c3d.to_c3d(tmp_path / "out.c3d")
     xr.testing.assert_identical(_open(tmp_path / "out.c3d"), ds)
     corners = ds.c3d.parameter("FORCE_PLATFORM:CORNERS")
-    assert corners.shape == (3, 4, 2)  # x/y/z of 4 corners of 2 plates (guide §7.4)
+    assert corners.shape == (3, 4, 2)  # x/y/z of 4 corners of 2 plates (docs/format.md §7.4)
     flat = ds.attrs["FORCE_PLATFORM:CORNERS"]
     np.testing.assert_array_equal(corners[:, 1, 0], flat[3:6])  # element (i, j, k) at i + 3j + 12k
     np.testing.assert_array_equal(corners[:, 0, 1], flat[12:15])

@@ -1,4 +1,4 @@
-"""Corpus oracle: every real file as c3dxr decodes it, against py-c3d and ezc3d (design.md §3).
+"""Corpus oracle: every real file as c3dxr decodes it, against py-c3d and ezc3d (docs/internals.md §6).
 
 For each file of ``MANIFEST.tsv`` the Dataset of :func:`c3dxr.open_dataset` is compared with
 each peer (``tests/support/peers.py``) on eight aspects: frame count and numbers, rates, point and
@@ -10,12 +10,12 @@ must fail (with the error text given) or disagree, so that an entry cannot outli
 reason.  Every file a peer reads agrees with at least one peer; a file no peer reads must
 decode or raise :class:`c3dxr.C3DError`.
 
-Known peer bugs handled for every file (c3d-format.md):
-- ezc3d reads the residual word's bytes the other way round (§6.2): its ``residuals`` are the
+Known peer bugs handled for every file (docs/format.md):
+- ezc3d reads the residual word's bytes the other way round (docs/format.md §6.2): its ``residuals`` are the
   camera byte x |POINT:SCALE| and its camera masks the low 7 bits of the residual byte, so
   those are what c3dxr's masks and residual bytes are compared with.
 - ezc3d reports a 0-based first frame and maps a stored first frame of 0 to 0 as well
-  (§3 notes), so a file counting from 0 comes back from it as counting from 1.
+  (docs/format.md §3 notes), so a file counting from 0 comes back from it as counting from 1.
 - py-c3d returns only POINT:LABELS / ANALOG:LABELS, not LABELS2…: at most 255 labels.
 Peer bugs specific to some files (ANALOG:FORMAT, MIPS, duplicate names, …) are in OUTCOMES.
 
@@ -67,7 +67,7 @@ class Outcome:
     skip: dict[str, tuple[str, ...]] = field(default_factory=dict)  # peer -> aspects not compared
     fails: dict[str, str] = field(default_factory=dict)  # peer -> text of its error
     # Vicon Workstation writes a missing point as W = 65535.0 at (0, 0, 0): the int16 word -1
-    # stored unsigned (guide §6.3: W is the int16 of §6.2), so c3dxr reads it as invalid.  Both
+    # stored unsigned (docs/format.md §6.3: W is the int16 of §6.2), so c3dxr reads it as invalid.  Both
     # peers cast W to a 32-bit integer and report such a point as valid with residual byte 255
     # and cameras 127 (ezc3d: camera byte 255 and residual bits 127, the same after its swap);
     # with this flag those points are taken as invalid on the peer's side before comparing.
@@ -77,15 +77,15 @@ class Outcome:
 
 MIPS = "MIPS processor type not supported"
 NO_ANALOG_RATE = (
-    "no ANALOG:RATE: ezc3d takes 0 analog samples per frame (design.md §3: mishandles files "
+    "no ANALOG:RATE: ezc3d takes 0 analog samples per frame (docs/internals.md §6: mishandles files "
     "without ANALOG:RATE) and so reads every frame {short} bytes short; header word 10 says 1 "
-    "sample per frame (the guide's fallback, §7.2), and the file size is exactly {frames} frames of "
+    "sample per frame (the fallback of docs/format.md §7.2), and the file size is exactly {frames} frames of "
     "{points} points x 16 + {channels} channels x 4 bytes from block {block}. Agrees with py-c3d, which "
     "uses word 10."
 )
 SHORT_PARAMETER_SECTION = (
     "byte 2 of the parameter section declares 3 blocks (2-4) but its records run on into block {last}; "
-    "py-c3d stops at the declared size (guide §5.3)"
+    "py-c3d stops at the declared size (docs/format.md §5.3)"
 )
 W65535 = "{n} points with W = 65535.0, all at (0, 0, 0): invalid (see Outcome.missing_as_65535)"
 
@@ -113,7 +113,7 @@ OUTCOMES: dict[str, Outcome] = {
     ),
     "btk/others/Analysis.c3d": Outcome(
         "ANALOG:OFFSET is -32768 (int16 0x8000) on all 16 channels with ANALOG:FORMAT = SIGNED, so the "
-        "offset is signed (guide §6.4); ezc3d subtracts |OFFSET| (AnalogsInfo.cpp) and gets 0 where "
+        "offset is signed (docs/format.md §6.4); ezc3d subtracts |OFFSET| (AnalogsInfo.cpp) and gets 0 where "
         "the format gives 65536. Agrees with py-c3d. (Every stored sample is 32768.0, so the writer "
         "may have meant an unsigned offset; the file says SIGNED.)",
         agrees=(PYC3D,),
@@ -121,7 +121,7 @@ OUTCOMES: dict[str, Outcome] = {
     "btk/others/badParameterOffset.c3d": Outcome(
         "Neither peer reads it: the offset fields of 7 parameter records (POINT:LABELS first) "
         "disagree with their contents; ezc3d refuses the formatting, py-c3d runs off its record. "
-        "c3dxr follows the offsets (guide §5.3), with a warning for each.",
+        "c3dxr follows the offsets (docs/format.md §5.3), with a warning for each.",
         fails={EZC3D: "The format is not standard", PYC3D: "unpack requires a buffer"},
     ),
     "btk/others/mocap36.c3d": Outcome(
@@ -137,7 +137,7 @@ OUTCOMES: dict[str, Outcome] = {
     ),
     "c3d.org/sample06/MACsample.c3d": Outcome(
         "Neither peer reads it: MIPS (ezc3d), and header scale 0.0551 differs from POINT:SCALE "
-        "0.0215 (py-c3d asserts). c3dxr uses POINT:SCALE, the master record (guide §6.6), warns, "
+        "0.0215 (py-c3d asserts). c3dxr uses POINT:SCALE, the master record (docs/format.md §6.6), warns, "
         "and pads the empty ANALOG:OFFSET with 0.",
         fails={EZC3D: MIPS, PYC3D: "inconsistent scale factor"},
     ),
@@ -182,7 +182,7 @@ OUTCOMES: dict[str, Outcome] = {
     ),
     "c3d.org/sample20/phasespace_sample.c3d": Outcome(
         "The parameter section holds no group at all: ezc3d then reads 0 points and 0 frames "
-        "(design.md §3: mishandles files without parameters). c3dxr falls back to the header "
+        "(docs/internals.md §6: mishandles files without parameters). c3dxr falls back to the header "
         "(40 points, frames 1-701, 30 Hz), which the file size fits exactly; agrees with py-c3d.",
         agrees=(PYC3D,),
     ),
@@ -193,7 +193,7 @@ OUTCOMES: dict[str, Outcome] = {
     ),
     "c3d.org/sample24/MotionMonitorC3D.c3d": Outcome(
         "py-c3d asserts: header word 3 says 16 analog samples per frame for 16 channels x 7 "
-        "samples; c3dxr uses the parameters (guide §6.6) and warns. Agrees with ezc3d.",
+        "samples; c3dxr uses the parameters (docs/format.md §6.6) and warns. Agrees with ezc3d.",
         agrees=(EZC3D,),
         fails={PYC3D: "inconsistent analog count"},
     ),
@@ -258,14 +258,14 @@ OUTCOMES: dict[str, Outcome] = {
     ),
     "ezc3d/Kistler.c3d": Outcome(
         "No POINT group (analog only): ezc3d creates POINT:RATE = 0 and reports both rates as 0; "
-        "c3dxr takes 60 Hz from header words 11-12 and ANALOG:RATE = 600 Hz (guide §8). Agrees with "
+        "c3dxr takes 60 Hz from header words 11-12 and ANALOG:RATE = 600 Hz (docs/format.md §8). Agrees with "
         "py-c3d, and with ezc3d on everything but the rates.",
         agrees=PEERS,
         skip={EZC3D: ("rates",)},
     ),
     "humon/GaitExtractToolbox16/testStatic.c3d": Outcome(
         "Vicon Workstation: " + W65535.format(n=349) + ". ANALOG:FORMAT = UNSIGNED, so OFFSET is "
-        "uint16 (guide §6.4); ezc3d ignores FORMAT and subtracts |int16 OFFSET| (32762 for 32774). "
+        "uint16 (docs/format.md §6.4); ezc3d ignores FORMAT and subtracts |int16 OFFSET| (32762 for 32774). "
         "Agrees with py-c3d.",
         agrees=(PYC3D,),
         missing_as_65535=True,
@@ -436,7 +436,7 @@ def _compare_residual_words(ds: xr.Dataset, peer: Decoded, name: str, valid: np.
         if not np.array_equal(masks, peer.camera_masks):
             out["camera_masks"] = f"{(masks != peer.camera_masks).sum()} masks differ"
         return out
-    # ezc3d's swap (guide §6.2): its residual is the camera byte x |scale|, its mask the low
+    # ezc3d's swap (docs/format.md §6.2): its residual is the camera byte x |scale|, its mask the low
     # 7 bits of the residual byte.
     scale = abs(peer.point_scale)
     if not valid.any():

@@ -1,4 +1,4 @@
-"""The writer x reader matrix (issue 3, design.md §3), in h5netcdf's style: files c3dxr writes,
+"""The writer x reader matrix (issue 3, docs/internals.md §6), in h5netcdf's style: files c3dxr writes,
 read by py-c3d and ezc3d; files py-c3d and ezc3d write, read by c3dxr.
 
 c3dxr writes, the peers read:
@@ -21,11 +21,11 @@ The peers write, c3dxr reads: py-c3d's ``Writer`` and ezc3d, given arrays (:data
 with and without analog scaling), and ezc3d's own rewrite of every corpus file it reads and
 writes.  c3dxr must read the values the writer was given, and read its own rewrite of the file
 back identical.  ezc3d writes a residual word's bytes the other way round, as it reads them
-(guide §6.2; see :func:`swapped`).
+(docs/format.md §6.2; see :func:`swapped`).
 
 Tolerance: RTOL of test_corpus_peers (two float32 roundings); an integer conversion adds half
 of its quantisation steps, |POINT:SCALE| for points and residuals and |SCALE x GEN_SCALE| per
-channel (guide §9.9, §9.10), as py-c3d reads them from the converted file.
+channel (docs/format.md §9.9, §9.10), as py-c3d reads them from the converted file.
 
 ezc3d reads and writes corpus files only in the memory-limited workers of tests/support/peers.py, all in
 one batch (the module fixture); it writes the files built from clean arrays in this process.
@@ -67,7 +67,7 @@ from .test_corpus_peers import (  # noqa: E402
 )
 
 STORAGES = ("float", "integer")
-INT16_FIT = 32000  # the guide's |stored| for a chosen scale (§6.2): bounds a conversion's steps
+INT16_FIT = 32000  # the |stored| aimed at for a chosen scale (docs/format.md §6.2): bounds a conversion's steps
 
 
 # -- comparing two readings -------------------------------------------------------------------
@@ -125,8 +125,8 @@ def differences(actual: Decoded, expected: Decoded, slack: Slack = EXACT, skip: 
 
 
 def swapped(d: Decoded, scale: float, *, writing: bool = False) -> Decoded:
-    """``d`` with the two bytes of each residual word exchanged, as ezc3d handles them (guide
-    §6.2): the residual becomes the camera byte x |scale|, the camera mask the residual byte.
+    """``d`` with the two bytes of each residual word exchanged, as ezc3d handles them
+    (docs/format.md §6.2): the residual becomes the camera byte x |scale|, the camera mask the residual byte.
     Reading, ezc3d keeps that byte's low 7 bits; writing, it stores the byte as the high one,
     where 128 or more sets the word's sign bit: a reader takes the point for invalid."""
     scale = abs(scale)
@@ -215,7 +215,7 @@ class Expect:
 
 DEFAULT = Expect("reads the rewrite as it read the source")
 CLEAN_OFFSETS = Expect(
-    "c3dxr wrote the parameter records with offsets that match their contents (guide §5.3): "
+    "c3dxr wrote the parameter records with offsets that match their contents (docs/format.md §5.3): "
     "the peer reads the rewrite, as c3dxr read the source",
     MINE,
 )
@@ -225,7 +225,7 @@ REWRITES: dict[str, dict[str, Expect]] = {
     "btk/others/badParameterOffset.c3d": {PYC3D: CLEAN_OFFSETS, EZC3D: CLEAN_OFFSETS},
     "btk/others/mocap36.c3d": {PYC3D: CLEAN_OFFSETS, EZC3D: CLEAN_OFFSETS},
     "c3d.org/sample06/MACsample.c3d": {
-        PYC3D: Expect("header scale = POINT:SCALE in the rewrite (guide §9.2): py-c3d no longer asserts", MINE)
+        PYC3D: Expect("header scale = POINT:SCALE in the rewrite (docs/format.md §9.2): py-c3d no longer asserts", MINE)
     },
     "c3d.org/sample13/Dance.c3d": {
         PYC3D: Expect(
@@ -244,7 +244,7 @@ REWRITES: dict[str, dict[str, Expect]] = {
         PYC3D: Expect("the rewrite holds the 39 records c3dxr kept, well formed: py-c3d reads it as c3dxr does", MINE),
         EZC3D: Expect(
             "ezc3d crashes (SIGSEGV) on channels without ANALOG:OFFSET (the source has none, only an "
-            "OFFSETS; with an OFFSET added it reads the rewrite). Guide §9.4 asks writers for OFFSET, but "
+            "OFFSETS; with an OFFSET added it reads the rewrite). docs/format.md §9.4 asks writers for OFFSET, but "
             "c3dxr's rewrite of a file adds no parameter the file lacked (encode.py, _Encoder.wants).",
             fails="ezc3d worker died",
         ),
@@ -261,7 +261,7 @@ REWRITES: dict[str, dict[str, Expect]] = {
     },
     "kineticstoolkit/walkingOptiTrack.c3d": {
         PYC3D: Expect(
-            "frames 0-3360: py-c3d counts POINT:FRAMES - first + 1 = 3362 frames (guide §6.6) and reads up to "
+            "frames 0-3360: py-c3d counts POINT:FRAMES - first + 1 = 3362 frames (docs/format.md §6.6) and reads up to "
             "the end of the file, which the source ends after 3361 frames and the rewrite pads to a block",
             padding_frames=1,
         )
@@ -375,7 +375,7 @@ class Recording:
 
     @property
     def channel_offset(self) -> np.ndarray:
-        # not negative: ezc3d subtracts |OFFSET| (guide §6.4), which test_corpus_peers covers
+        # not negative: ezc3d subtracts |OFFSET| (docs/format.md §6.4), which test_corpus_peers covers
         return np.array([0, 10, 2048, 5])[: self.n_channels] if self.scaled else np.zeros(self.n_channels, int)
 
     def truth(self) -> Decoded:
@@ -658,7 +658,7 @@ def test_pyc3d_writer_is_read_by_c3dxr(rec: Recording, storage: str, tmp_path: P
     path.write_bytes(pyc3d_file(rec, storage))
     if rec.scaled or not rec.n_channels:
         c3dxr.open_dataset(path, errors="raise")  # a clean file: nothing to repair
-    else:  # py-c3d writes SCALE and OFFSET with 0 entries (guide §9.4): 1 and 0 by the guide
+    else:  # py-c3d writes SCALE and OFFSET with 0 entries (docs/format.md §9.4): 1 and 0 by §7.2
         with pytest.warns(c3dxr.C3DWarning, match="ANALOG:SCALE has 0 entries"):
             c3dxr.open_dataset(path)
     check_read_and_rewritten(path, rec.truth(), tmp_path)

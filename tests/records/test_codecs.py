@@ -1,6 +1,6 @@
 """Bytes and records layer: the codecs run both ways (property tests and exact examples).
 
-- VAX F floats (format guide §4.1): the guide's byte examples, zero, the reserved operand, the
+- VAX F floats (docs/format.md §4.1): its byte examples, zero, the reserved operand, the
   tiny exponents 1 and 2 that IEEE float32 only holds as subnormals, and a bit-exact round trip
   of every float32 in the VAX range.
 - Header, parameter section and frames: records → bytes → records gives the records back for
@@ -47,7 +47,7 @@ def from_vax_bytes(raw: bytes) -> float:
 
 
 def reference_vax(raw: bytes) -> float:
-    """The guide's scalar decoder (§4.1), written out independently of c3dxr."""
+    """The scalar decoder of docs/format.md §4.1, written out independently of c3dxr."""
     w0, w1 = struct.unpack("<HH", raw)
     s, e, f = w0 >> 15, (w0 >> 7) & 0xFF, ((w0 & 0x7F) << 16) | w1
     if e == 0:
@@ -58,7 +58,7 @@ def reference_vax(raw: bytes) -> float:
 
 # -- VAX F floats --------------------------------------------------------------------------
 
-GUIDE_EXAMPLES = [  # format guide §4.1
+DOCUMENTED_EXAMPLES = [  # docs/format.md §4.1
     (1.0, "80 40 00 00"),
     (-1.0, "80 C0 00 00"),
     (0.5, "00 40 00 00"),
@@ -70,8 +70,8 @@ GUIDE_EXAMPLES = [  # format guide §4.1
 ]
 
 
-@pytest.mark.parametrize(("value", "hexbytes"), GUIDE_EXAMPLES)
-def test_vax_guide_examples(value: float, hexbytes: str) -> None:
+@pytest.mark.parametrize(("value", "hexbytes"), DOCUMENTED_EXAMPLES)
+def test_vax_documented_examples(value: float, hexbytes: str) -> None:
     raw = bytes.fromhex(hexbytes)
     assert vax_bytes(value) == raw
     assert from_vax_bytes(raw) == value
@@ -79,7 +79,7 @@ def test_vax_guide_examples(value: float, hexbytes: str) -> None:
 
 def test_vax_zero_ignores_fraction_and_reserved_operand_is_nan() -> None:
     # e = 0 with the sign clear is zero whatever the fraction; with the sign set it is the
-    # "reserved operand" (§4.1), which has no float value.
+    # "reserved operand" (docs/format.md §4.1), which has no float value.
     assert from_vax_bytes(bytes.fromhex("7F 00 FF FF")) == 0.0
     assert math.isnan(from_vax_bytes(bytes.fromhex("00 80 00 00")))
     assert math.isnan(from_vax_bytes(bytes.fromhex("7F 80 34 12")))
@@ -115,7 +115,7 @@ def test_vax_underflow_and_overflow() -> None:
 
 @SETTINGS
 @given(st.integers(0, 2**32 - 1))
-def test_vax_decode_matches_the_guide_routine(bits: int) -> None:
+def test_vax_decode_matches_the_documented_routine(bits: int) -> None:
     raw = struct.pack("<I", bits)
     expected = reference_vax(raw)
     got = from_vax_bytes(raw)
@@ -207,7 +207,7 @@ def test_header_round_trip(processor, header: Header) -> None:
 
 
 def test_header_word_positions() -> None:
-    # Guide §3 byte offsets, written by hand for an Intel and a MIPS header.
+    # docs/format.md §3 byte offsets, written by hand for an Intel and a MIPS header.
     header = Header(point_count=0x0102, first_frame=7, data_start=11, scale=-1.0, frame_rate=50.0, event_count=2)
     intel = encode_header(header, PROCESSORS["intel"])
     mips = encode_header(header, PROCESSORS["mips"])
@@ -216,7 +216,7 @@ def test_header_word_positions() -> None:
     assert intel[2:4] == b"\x02\x01" and mips[2:4] == b"\x01\x02"
     assert intel[6:8] == b"\x07\x00" and intel[16:18] == b"\x0b\x00"
     assert intel[12:16] == struct.pack("<f", -1.0) and mips[12:16] == struct.pack(">f", -1.0)
-    assert dec[12:16] == bytes.fromhex("80 C0 00 00")  # -1.0 in VAX F (§4.1)
+    assert dec[12:16] == bytes.fromhex("80 C0 00 00")  # -1.0 in VAX F (docs/format.md §4.1)
     assert intel[20:24] == struct.pack("<f", 50.0)
     assert intel[298:300] == struct.pack("<H", 12345) and intel[300:302] == b"\x02\x00"
 
@@ -336,8 +336,8 @@ def test_parameter_section_round_trip(processor, data: st.DataObject) -> None:
     assert encode_parameters(decoded, processor) == raw
 
 
-def test_parameter_record_bytes_match_the_guide() -> None:
-    # The worked bytes of guide §5.3 (as ezc3d emits them), as the last records of a section.
+def test_parameter_record_bytes_match_the_format_notes() -> None:
+    # The worked bytes of docs/format.md §5.3 (as ezc3d emits them), as the last records of a section.
     section = ParameterSection(
         records=[
             Group(1, "POINT"),
@@ -351,7 +351,7 @@ def test_parameter_record_bytes_match_the_guide() -> None:
     body = body[10:]
     assert body.startswith(bytes.fromhex("FC 01 55 53 45 44 07 00 02 00 02 00 00"))
     body = body[13:]
-    # The last record's offset is 0 (end of section) where the guide's example has 11.
+    # The last record's offset is 0 (end of section) where the example of docs/format.md §5.3 has 11.
     assert body.startswith(bytes.fromhex("06 01") + b"LABELS" + bytes.fromhex("00 00 FF 02 02 02") + b"a bb" + b"\x00")
 
 
@@ -396,7 +396,7 @@ def test_frames_round_trip(processor, storage: str, data: st.DataObject) -> None
     n_sub, n_channels = stored.shape[1:]
     layout = FrameLayout(processor, is_float, n_points, n_sub, n_channels)
     signed_scale = -scale if is_float else scale
-    # physical values of these stored samples (guide §6.4), with decode_analogs' float32 factor
+    # physical values of these stored samples (docs/format.md §6.4), with decode_analogs' float32 factor
     factor = (analog_scale * gen_scale).astype(np.float32).astype(np.float64)
     real = (stored - offset) * factor
 
@@ -437,14 +437,14 @@ def test_frames_round_trip(processor, storage: str, data: st.DataObject) -> None
 
 
 def test_point_word_packing() -> None:
-    # Guide §6.2: W = 0x0503 → camera mask 5, residual 3 steps; W < 0 → invalid.
+    # docs/format.md §6.2: W = 0x0503 → camera mask 5, residual 3 steps; W < 0 → invalid.
     layout = FrameLayout(PROCESSORS["intel"], False, 2, 1, 0)
     raw = np.array([[[10, -20, 30, 0x0503], [1, 2, 3, -1]]], dtype="<i2")
     got = decode_points(raw, layout, 0.5)
     np.testing.assert_array_equal(got.points[0, 0], [5.0, -10.0, 15.0])
     assert got.residuals[0, 0] == 1.5 and got.camera_masks[0, 0] == 5
     assert np.isnan(got.points[0, 1]).all() and np.isnan(got.residuals[0, 1]) and got.camera_masks[0, 1] == 0
-    # Float storage holds the same word as a float value; -1.0 marks an invalid point (§6.3).
+    # Float storage holds the same word as a float value; -1.0 marks an invalid point (docs/format.md §6.3).
     layout = FrameLayout(PROCESSORS["intel"], True, 2, 1, 0)
     raw = np.array([[[1.5, 2.5, 3.5, 1283.0], [0, 0, 0, -1.0]]], dtype="<f4")
     got = decode_points(raw, layout, -0.25)

@@ -1,4 +1,4 @@
-"""Fuzzed inputs (design.md §3): malformed bytes give a Dataset or a ``C3DError``, never another
+"""Fuzzed inputs (docs/internals.md §6): malformed bytes give a Dataset or a ``C3DError``, never another
 exception, a hang or a huge allocation.
 
 Seed files are a few small synthetic files (so the module runs without the corpus) and a few
@@ -138,7 +138,7 @@ def _delete(data: bytes, rng: random.Random) -> tuple[str, bytes]:
 
 
 def _records(data: bytes) -> Iterator[tuple[int, int]]:
-    """(start, offset field position) of each parameter record, walked by hand (guide §5)."""
+    """(start, offset field position) of each parameter record, walked by hand (docs/format.md §5)."""
     parameter, _ = _sections(data)
     endian = ">" if len(data) > parameter + 3 and data[parameter + 3] == 86 else "<"
     pos = parameter + 4

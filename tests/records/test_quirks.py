@@ -1,4 +1,4 @@
-"""The real-world quirks of format guide §8: repaired with a C3DWarning under errors="warn",
+"""The real-world quirks of docs/format.md §8: repaired with a C3DWarning under errors="warn",
 repaired silently under "ignore", refused with a C3DError under "raise".
 
 Each case doctors a clean corpus file (c3d.org sample01, Intel integer storage, whose decoding
@@ -120,7 +120,7 @@ def test_processor_code_without_83(tmp_path, raw, clean) -> None:
 
 
 def test_parameter_preamble_and_block_count_are_ignored(tmp_path, raw, clean) -> None:
-    """Bytes 0-1 of the section are historic and byte 2 is not a parsing bound (guide §5.1)."""
+    """Bytes 0-1 of the section are historic and byte 2 is not a parsing bound (docs/format.md §5.1)."""
     doctored = bytearray(raw)
     start = (raw[0] - 1) * BLOCK
     doctored[start : start + 3] = b"\x00\x00\x01"
@@ -143,7 +143,7 @@ def test_header_data_start_unusable(tmp_path, raw, clean) -> None:
 
 
 def test_data_start_above_32767_is_unsigned(tmp_path, raw, clean) -> None:
-    """A DATA_START stored as int16 bits of 40000 points past block 32767 (guide §6.5)."""
+    """A DATA_START stored as int16 bits of 40000 points past block 32767 (docs/format.md §6.5)."""
     c3d = C3DFile(raw, errors="raise")
     params_end = 2 + len(encode_parameters(c3d.parameters, c3d.processor)) // BLOCK
     gap = bytes((40000 - params_end) * BLOCK)  # 20 MB of padding before the data section
@@ -171,7 +171,7 @@ def test_header_frame_range_disagrees(tmp_path, raw, clean) -> None:
 
 
 def test_frames_stored_as_float(tmp_path, raw, clean) -> None:
-    """The guide allows POINT:FRAMES as a float; it is no quirk."""
+    """The format allows POINT:FRAMES as a float (docs/format.md §5.4); it is no quirk."""
     doctored = rebuild(raw, set_value("POINT", "FRAMES", 450.0, FLOAT))
     with warnings.catch_warnings():
         warnings.simplefilter("error", c3dxr.C3DWarning)

@@ -120,7 +120,7 @@ def _labels(group: dict) -> np.ndarray:
 def decode_ezc3d(path: str | os.PathLike[str]) -> Decoded:
     """Decode with ezc3d (run it only in a worker: see :func:`run_ezc3d`).
 
-    ezc3d reads the residual/camera word's two bytes the other way round (format guide §6.2):
+    ezc3d reads the residual/camera word's two bytes the other way round (docs/format.md §6.2):
     its ``residuals`` are the camera byte x |POINT:SCALE| and its ``camera_masks`` the low 7
     bits of the residual byte.  They are returned as ezc3d gives them.
     """

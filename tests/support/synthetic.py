@@ -1,8 +1,8 @@
 """Build C3D file bytes from records with c3dxr's own encoders (test helper).
 
-:func:`c3d_bytes` writes one consistent file (format guide §9): header words equal to the
+:func:`c3d_bytes` writes one consistent file (docs/format.md §9): header words equal to the
 parameters, POINT:DATA_START pointing at the data, POINT:FRAMES / LONG_FRAMES / TRIAL fields
-for any frame count (§7.1.1), labels and per-channel arrays split into NAME, NAME2, … at 255
+for any frame count (docs/format.md §7.1.1), labels and per-channel arrays split into NAME, NAME2, … at 255
 entries, ANALOG:FORMAT = UNSIGNED when asked.  Extra parameters are added, or replace the
 default ones, from a ``{"GROUP:NAME": value}`` mapping (``None`` removes one).  Tests that want
 a malformed file start from these bytes and patch them (see :func:`patch_header`).
@@ -20,7 +20,7 @@ from c3dxr._records.header import BLOCK, Header, decode_header, encode_header
 from c3dxr._records.parameter import BYTE, CHAR, FLOAT, INT, Group, Parameter, ParameterSection, encode_parameters
 from c3dxr._records.processor import PROCESSORS, Processor
 
-SPLIT = 255  # entries per LABELS / LABELS2 / … piece (guide §7.1)
+SPLIT = 255  # entries per LABELS / LABELS2 / … piece (docs/format.md §7.1)
 
 
 def char_parameter(group_id: int, name: str, strings: str | Sequence[str]) -> Parameter:
@@ -58,7 +58,7 @@ def _split(group_id: int, name: str, values: list[str] | np.ndarray) -> list[Par
 
 
 def _trial_field(frame: int) -> np.ndarray:
-    """TRIAL:ACTUAL_*_FIELD: [low, high] 16-bit words of a frame number (guide §7.1.1)."""
+    """TRIAL:ACTUAL_*_FIELD: [low, high] 16-bit words of a frame number (docs/format.md §7.1.1)."""
     return np.array([frame & 0xFFFF, frame >> 16], dtype=np.int64)
 
 
@@ -87,7 +87,7 @@ def c3d_bytes(
     ``camera_masks`` are (frame, point) (default: residual 1 step, no cameras); ``analogs`` is
     (frame, subsample, channel) in physical units, stored as
     ``real / (SCALE · GEN_SCALE) + OFFSET``.  ``storage`` is ``"float"`` or ``"int"``; the integer
-    POINT:SCALE defaults to max |coordinate| / 32000 (guide §9.3).
+    POINT:SCALE defaults to max |coordinate| / 32000 (docs/format.md §9.3).
     """
     proc: Processor = PROCESSORS[processor]
     points = np.asarray(points, dtype=np.float64)
@@ -150,9 +150,9 @@ def c3d_bytes(
     _set(section, "POINT:DATA_START", data_start)
     parameter_bytes = encode_parameters(section, proc)
 
-    header = Header(  # guide §9.2; defaults: parameters at block 2, key 0x50, word 150 = 12345
+    header = Header(  # docs/format.md §9.2; defaults: parameters at block 2, key 0x50, word 150 = 12345
         point_count=n_points,
-        analog_count=(n_channels * n_sub) & 0xFFFF,  # word 3 overflows (guide §3)
+        analog_count=(n_channels * n_sub) & 0xFFFF,  # word 3 overflows (docs/format.md §3)
         first_frame=min(first_frame, 65535),
         last_frame=min(last_frame, 65535),
         scale=scale,

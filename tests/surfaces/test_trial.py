@@ -1,4 +1,4 @@
-"""Many trials along a ``trial`` dimension, aligned by label (issue 4)."""
+"""Many trials along a ``trial`` dimension, aligned by label."""
 
 from __future__ import annotations
 
