@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -10,8 +9,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ._model.attributes import LAYOUT_ATTR, unique_labels
-from .analysis.forceplate import DEFAULT_THRESHOLD
+from ._model.layout import layout_records
 from .error import C3DError, ErrorPolicy
 
 
@@ -94,6 +92,8 @@ class C3DAccessor:
         part = ds.isel(point=chosen)
         if "point_label" not in part.coords:
             part = part.assign_coords(point_label=("point", part["point"].values))
+        from ._model.attributes import unique_labels  # the record layer, loaded only when needed
+
         return part.assign_coords(point=("point", unique_labels(part["point_name"].values.tolist(), "point")))
 
     def point_type(self, kind: str, variable: str = "points") -> xr.DataArray:
@@ -572,7 +572,7 @@ class C3DAccessor:
         units: str = "m",
         rate: float | None = None,
         feet: Mapping[int, str] | None = None,
-        threshold: float = DEFAULT_THRESHOLD,
+        threshold: float = 10.0,  # forceplate.DEFAULT_THRESHOLD: not imported, the backend loads this module
         baseline: bool = True,
         errors: ErrorPolicy = "warn",
         overwrite: bool = False,
@@ -597,5 +597,4 @@ class C3DAccessor:
     to_sto = to_mot
 
     def _layout(self) -> list[dict[str, Any]]:
-        raw = self._ds.attrs.get(LAYOUT_ATTR)
-        return json.loads(raw)["records"] if raw else []
+        return layout_records(self._ds.attrs)

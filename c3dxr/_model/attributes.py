@@ -11,7 +11,6 @@ import numpy as np
 from .._records.parameter import BYTE, CHAR, FLOAT, INT, TYPE_NAMES, Parameter
 from ..error import C3DError
 
-LAYOUT_ATTR = "c3d_parameters"
 HEADER_ATTR = "c3d_header"
 
 # Vicon's lists of which points are model outputs: POINT:<list> -> (point_type, POINT:<units>)

@@ -24,7 +24,6 @@ from .._records.reader import C3DFile
 from ..error import report
 from .attributes import (
     HEADER_ATTR,
-    LAYOUT_ATTR,
     POINT_TYPES,
     UNSIGNED_PARAMETERS,
     attribute_value,
@@ -32,6 +31,7 @@ from .attributes import (
     split_prefix,
     unique_labels,
 )
+from .layout import LAYOUT_ATTR, dump_layout
 from .lazy import FrameSource, lazy_variable
 
 
@@ -321,7 +321,7 @@ class _Builder:
                 entry["attribute"] = key
             records.append(entry)
         preamble = {"first_byte": section.first_byte, "second_byte": section.second_byte}
-        attrs[LAYOUT_ATTR] = json.dumps({"section": preamble, "records": records}, ensure_ascii=False)
+        attrs[LAYOUT_ATTR] = dump_layout(preamble, records)
         return attrs
 
     def _header_json(self) -> str:

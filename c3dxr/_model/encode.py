@@ -28,7 +28,6 @@ from .._records.writer import FileRecords
 from ..error import C3DError, C3DWarning, user_stack_level
 from .attributes import (
     HEADER_ATTR,
-    LAYOUT_ATTR,
     POINT_TYPES,
     label_prefixes,
     numbers_value,
@@ -37,6 +36,7 @@ from .attributes import (
     strings_value,
     unique_labels,
 )
+from .layout import DEFAULT_SECTION, LAYOUT_ATTR, load_layout
 
 SPLIT = 255  # entries per LABELS, LABELS2, … (docs/format.md §7.1)
 INT16_FIT = 32000  # |stored| aimed at when a scale is chosen (docs/format.md §6.2)
@@ -112,15 +112,8 @@ class _Section:
 
 
 def _layout(ds: xr.Dataset) -> dict[str, Any]:
-    raw = ds.attrs.get(LAYOUT_ATTR)
-    if raw is None:
-        return {"section": {"first_byte": 1, "second_byte": 0x50}, "records": []}
-    try:
-        layout = json.loads(raw)
-        layout["records"], layout["section"]  # noqa: B018 - both keys must exist
-    except (TypeError, ValueError, KeyError) as exc:
-        raise C3DError(f"attribute {LAYOUT_ATTR} is not the JSON layout c3dxr writes: {exc}") from exc
-    return layout
+    layout = load_layout(ds.attrs)
+    return {"section": dict(DEFAULT_SECTION), "records": []} if layout is None else layout
 
 
 def _strings(ds: xr.Dataset, name: str, dim: str, fill: str = "") -> list[str]:

@@ -12,7 +12,7 @@ import pytest
 import xarray as xr
 
 import c3dxr
-from c3dxr._model.attributes import LAYOUT_ATTR
+from c3dxr._model.layout import LAYOUT_ATTR
 from c3dxr._records.parameter import CHAR, Group
 from c3dxr._records.reader import C3DFile
 from c3dxr.backend import C3DBackendEntrypoint

@@ -1,0 +1,97 @@
+"""Model layer: the ``c3d_parameters`` attribute, the JSON layout of a parameter section.
+
+A Dataset read from a file records its whole parameter section in ``ds.attrs["c3d_parameters"]``
+so that :func:`c3dxr.to_c3d` rebuilds it in its order: a JSON object ::
+
+    {"version": 1,
+     "section": {"first_byte": 1, "second_byte": 80},
+     "records": [{"group": "POINT", "id": -1, "locked": false, "description": "..."},
+                 {"parameter": "USED", "group_id": 1, "type": 2, "dims": [], "locked": true,
+                  "description": "...", "coordinate": "point"},
+                 {"parameter": "UNITS", ..., "attribute": "POINT:UNITS"}, ...]}
+
+``section`` holds bytes 0-1 of the section (docs/format.md §5.1); each record is a group or a
+parameter in file order, a parameter saying where the Dataset holds its value: a
+``coordinate`` (the data-describing parameters, rebuilt from the variables on writing) or an
+``attribute`` (``GROUP:NAME``, ``GROUP:NAME#2`` for a repeat).  Layouts written before the
+``version`` key existed are version 1.  This module is the only one that writes or parses the
+JSON; it imports the standard library and :mod:`c3dxr.error` only, so the accessor can use it
+without importing the record layer.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from typing import Any
+
+from ..error import C3DError
+
+LAYOUT_ATTR = "c3d_parameters"
+LAYOUT_VERSION = 1  # the layout this module writes; a layout without the key is version 1
+DEFAULT_SECTION = {"first_byte": 1, "second_byte": 0x50}  # a new file's bytes 0-1 (docs/format.md §9.1)
+
+
+def dump_layout(section: Mapping[str, int], records: list[dict[str, Any]]) -> str:
+    """The JSON text of a layout, with the current version.
+
+    Parameters
+    ----------
+    section
+        ``{"first_byte": int, "second_byte": int}``: bytes 0-1 of the parameter section.
+    records
+        The groups and parameters in file order, as the module docstring shows them.
+
+    Returns
+    -------
+    str
+        The value for ``ds.attrs["c3d_parameters"]`` (non-ASCII text kept as it is).
+    """
+    return json.dumps({"version": LAYOUT_VERSION, "section": dict(section), "records": records}, ensure_ascii=False)
+
+
+def load_layout(attrs: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The layout a Dataset's attributes carry, or None when they carry none.
+
+    Parameters
+    ----------
+    attrs
+        The Dataset's attributes.
+
+    Returns
+    -------
+    dict or None
+        ``{"version", "section", "records"}``; ``version`` is 1 for a layout without the key.
+
+    Raises
+    ------
+    C3DError
+        When ``c3d_parameters`` is not JSON, lacks ``section`` or ``records``, or has a version
+        this c3dxr does not know (written by a newer one).
+    """
+    raw = attrs.get(LAYOUT_ATTR)
+    if raw is None:
+        return None
+    try:
+        layout = json.loads(raw)
+        layout["records"], layout["section"]  # noqa: B018 - both keys must exist
+        version = layout.setdefault("version", 1)
+    except (TypeError, ValueError, KeyError) as exc:
+        raise C3DError(f"attribute {LAYOUT_ATTR} is not the JSON layout c3dxr writes: {exc}") from exc
+    if not isinstance(version, int) or not 1 <= version <= LAYOUT_VERSION:
+        raise C3DError(
+            f"attribute {LAYOUT_ATTR} has layout version {version!r}; this c3dxr reads versions 1 to {LAYOUT_VERSION}"
+        )
+    return layout
+
+
+def layout_records(attrs: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The records of a Dataset's layout in file order, or [] when it carries none.
+
+    Raises
+    ------
+    C3DError
+        As :func:`load_layout`.
+    """
+    layout = load_layout(attrs)
+    return [] if layout is None else layout["records"]
