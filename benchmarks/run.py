@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""c3dxr against ezc3d, py-c3d and raw numpy I/O: the benchmark of issue 4.
+"""c3dxr against ezc3d, py-c3d and raw numpy I/O.
 
     python benchmarks/run.py [--smoke] [--repeats N] [--out DIR] [--work DIR]
 
@@ -20,9 +20,9 @@ Files (full size; --smoke shrinks them so that the run takes seconds):
   pieces through the records layer, so that generating it needs about 1.7 GB, not several GB.
 * ``tiny.c3d``:    a ~2 KB trial, for the cost of opening a file whatever its size.
 
-It prints one table of medians (with min and max) and ratios, then the targets of issue 4 with
-met / not met; ``--out DIR`` also writes them as ``DIR/benchmark.json``.  The test suite runs
-it with ``--smoke --repeats 1`` only to show that it still runs; its figures are not checked.
+It prints one table of medians (with min and max) and ratios, then the summary ratios in which
+docs/comparison.md §3 states c3dxr's targets (the limits live there, not here); ``--out DIR``
+also writes them as ``DIR/benchmark.json``.  The test suite runs it with ``--smoke --repeats 1`` only to show that it still runs; its figures are not checked.
 """
 
 from __future__ import annotations
@@ -657,8 +657,8 @@ def table(times: dict[str, Any], memory: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def targets(times: dict[str, Any], memory: dict[str, Any]) -> list[dict[str, Any]]:
-    """Issue 4's targets, each with the measured ratio and whether it is met."""
+def summary(times: dict[str, Any], memory: dict[str, Any]) -> list[dict[str, Any]]:
+    """The ratios c3dxr is judged by, as measured (their limits are in docs/comparison.md §3)."""
 
     def median(key: str) -> float:
         return times[key]["median"]
@@ -667,38 +667,33 @@ def targets(times: dict[str, Any], memory: dict[str, Any]) -> list[dict[str, Any
     for kind in ("float", "integer"):
         rows.append(
             {
-                "target": f"open + full load, {kind} file <= 3x raw read",
+                "ratio": f"open + full load, {kind} file / raw read",
                 "value": ratio(median(f"{kind}/c3dxr open+load"), median(f"{kind}/raw fromfile")),
-                "limit": 3.0,
             }
         )
     for kind in ("float", "integer"):  # like with like: tofile leaves the flush to the system
         rows.append(
             {
-                "target": f"write, {kind} file, to_c3d(fsync=False) <= 3x raw tofile",
+                "ratio": f"write, {kind} file, to_c3d(fsync=False) / raw tofile",
                 "value": ratio(median(f"{kind}/c3dxr to_c3d fsync=False"), median(f"{kind}/raw tofile")),
-                "limit": 3.0,
             }
         )
         rows.append(
             {
-                "target": f"write, {kind} file, to_c3d (fsync, default) <= 3x raw tofile+fsync",
+                "ratio": f"write, {kind} file, to_c3d (fsync, default) / raw tofile+fsync",
                 "value": ratio(median(f"{kind}/c3dxr to_c3d"), median(f"{kind}/raw tofile+fsync")),
-                "limit": 3.0,
             }
         )
     rows.append(
         {
-            "target": "open (header + parameters) of the long file within 2x of a 2 KB file",
+            "ratio": "open (header + parameters), long file / 2 KB file",
             "value": ratio(median("long/c3dxr open"), median("tiny/c3dxr open")),
-            "limit": 2.0,
         }
     )
     rows.append(
         {
-            "target": "loading 1% of the frames of the long file <= 5% of loading all",
+            "ratio": "loading 1% of the frames of the long file / loading all",
             "value": ratio(median("long/c3dxr open+load 1%"), median("long/c3dxr open+load")),
-            "limit": 0.05,
         }
     )
     for kind in ("float", "integer", "long"):
@@ -706,48 +701,34 @@ def targets(times: dict[str, Any], memory: dict[str, Any]) -> list[dict[str, Any
             m = memory[f"{kind}/{reader}"]
             rows.append(
                 {
-                    "target": f"peak memory of a full load, {kind} file, {how} <= 1.3x returned",
+                    "ratio": f"peak memory of a full load, {kind} file, {how} / returned",
                     "value": ratio(m["rise"], m["returned"]),
-                    "limit": 1.3,
                 }
             )
-    for row in rows:
-        row["met"] = row["value"] <= row["limit"]
     for kind in ("float", "integer"):  # what bounds the load: writing the arrays it returns
         rows.append(
             {
-                "target": f"output floor (fill arrays as returned), {kind} file / raw read",
+                "ratio": f"output floor (fill arrays as returned), {kind} file / raw read",
                 "value": ratio(median(f"{kind}/output floor"), median(f"{kind}/raw fromfile")),
-                "limit": None,
-                "met": None,
             }
         )
     for how in ("", ", lazy"):
         if f"trials/1 workers{how}" in times:
-            speedup = ratio(median(f"trials/1 workers{how}"), median(f"trials/2 workers{how}"))
             what = "decoded in the tasks" if not how else "lazy arrays"
             rows.append(
                 {
-                    "target": f"100 trials to one netCDF via dask, {what}: 2 workers / 1",
-                    "value": speedup,
-                    "limit": None,
-                    "met": None,
+                    "ratio": f"100 trials to one netCDF via dask, {what}: 1 worker / 2",
+                    "value": ratio(median(f"trials/1 workers{how}"), median(f"trials/2 workers{how}")),
                 }
             )
     return rows
 
 
-def target_lines(rows: list[dict[str, Any]]) -> str:
-    lines = [f"{'target (issue 4)':<72} {'measured':>9}  result", "-" * 100]
+def summary_lines(rows: list[dict[str, Any]]) -> str:
+    lines = [f"{'summary ratio (limits: docs/comparison.md §3)':<72} {'measured':>9}", "-" * 82]
     for row in rows:
-        if row["met"] is None:
-            measured = "-" if row["value"] is None else f"{row['value']:.2f}x"
-            note = "scales with cores" if "trials" in row["target"] else "a bound, not a target"
-            lines.append(f"{row['target']:<72} {measured:>9}  reported (no limit; {note})")
-        else:
-            limit = f"{row['limit'] * 100:g}%" if row["limit"] < 1 else f"{row['limit']:g}x"
-            value = f"{row['value'] * 100:.1f}%" if row["limit"] < 1 else f"{row['value']:.2f}x"
-            lines.append(f"{row['target']:<72} {value:>9}  {'met' if row['met'] else 'NOT MET'} (limit {limit})")
+        value = "-" if row["value"] is None else f"{row['value']:.3f}x"
+        lines.append(f"{row['ratio']:<72} {value:>9}")
     return "\n".join(lines)
 
 
@@ -844,7 +825,7 @@ def main(argv: list[str] | None = None) -> int:
             manifest.unlink(missing_ok=True)
 
     env["load_average_end"] = [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else None
-    rows = targets(times, memory)
+    rows = summary(times, memory)
     trial_layout, long_layout = sizes["trial"], sizes["long"]
     print(
         f"c3dxr benchmark{' (smoke sizes)' if args.smoke else ''}: {env['cpus']} CPUs, {env['machine']}, "
@@ -865,7 +846,7 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print(table(times, memory))
     print()
-    print(target_lines(rows))
+    print(summary_lines(rows))
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
         report = {
@@ -877,7 +858,7 @@ def main(argv: list[str] | None = None) -> int:
             "page_cache": "warm",
             "times": times,
             "memory": memory,
-            "targets": rows,
+            "summary": rows,
         }
         (args.out / "benchmark.json").write_text(json.dumps(report, indent=2))
         print(f"\nwrote {args.out / 'benchmark.json'}")

@@ -25,7 +25,7 @@ def test_benchmark_smoke_run(tmp_path: Path) -> None:
         timeout=120,
     )
     assert result.returncode == 0, result.stderr[-4000:]
-    for heading in ("measure", "median", "ratio", "peak memory", "target (issue 4)"):
+    for heading in ("measure", "median", "ratio", "peak memory", "summary ratio"):
         assert heading in result.stdout, result.stdout
     for row in (
         "c3dxr open+load",
@@ -38,7 +38,7 @@ def test_benchmark_smoke_run(tmp_path: Path) -> None:
     ):
         assert row in result.stdout, row
     report = json.loads((out / "benchmark.json").read_text())
-    assert report["smoke"] and report["targets"]
+    assert report["smoke"] and report["summary"]
     assert list(work.glob("*.c3d")) == [], "the generated files are removed after the run"
 
 
