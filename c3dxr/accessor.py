@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -25,11 +25,34 @@ class C3DAccessor:
     def __init__(self, ds: xr.Dataset) -> None:
         self._ds = ds
 
-    def to_c3d(self, path: str | os.PathLike[str], **kwargs: Any) -> None:
-        """Write the Dataset as a C3D file; the keywords are those of :func:`c3dxr.to_c3d`."""
+    def to_c3d(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        processor: str | None = None,
+        storage: str | None = None,
+        overwrite: bool = False,
+        fsync: bool = True,
+    ) -> None:
+        """Write the Dataset as a C3D file: :func:`c3dxr.to_c3d`.
+
+        Parameters
+        ----------
+        path
+            The file to write.
+        processor, storage, overwrite, fsync
+            As for :func:`c3dxr.to_c3d`.
+
+        Raises
+        ------
+        C3DError
+            When the Dataset cannot become C3D.
+        FileExistsError
+            When ``path`` exists and ``overwrite`` is false.
+        """
         from .api import to_c3d
 
-        to_c3d(self._ds, path, **kwargs)
+        to_c3d(self._ds, path, processor=processor, storage=storage, overwrite=overwrite, fsync=fsync)
 
     def to_netcdf(self, path: str | os.PathLike[str], *, engine: str | None = None, format: str | None = None) -> None:
         """Write the Dataset as netCDF-4 through h5netcdf (a dependency of c3dxr); netCDF3
@@ -53,8 +76,27 @@ class C3DAccessor:
         to_netcdf(self._ds, path, engine=engine, format=format)
 
     def parameter(self, key: str) -> Any:
-        """A parameter attribute in its C3D shape: numbers as an array of the stored dimensions
-        (Fortran order, e.g. FORCE_PLATFORM:CORNERS as (3, 4, USED)), strings as stored."""
+        """A parameter attribute in its C3D shape.
+
+        Parameters
+        ----------
+        key
+            ``"GROUP:NAME"``.
+
+        Returns
+        -------
+        numpy.ndarray, str or list of str
+            Numbers as an array of the stored dimensions (Fortran order, e.g. FORCE_PLATFORM:CORNERS
+            as (3, 4, USED)); strings as stored.
+
+        Raises
+        ------
+        KeyError
+            When the Dataset has no such attribute.
+        C3DError
+            When the attribute holds more or fewer values than its stored dimensions need, or the
+            ``c3d_parameters`` layout is malformed.
+        """
         if key not in self._ds.attrs:
             raise KeyError(f"no parameter attribute {key!r}")
         value = self._ds.attrs[key]
@@ -126,22 +168,75 @@ class C3DAccessor:
 
     # -- resampling (c3dxr.resample) ------------------------------------------------------
 
-    def analogs_at_point_rate(self, how: Any = "mean", **kwargs: Any) -> xr.DataArray:
-        """Analog data at the point rate, (frame, channel): see :func:`c3dxr.resample.analogs_at_point_rate`
-        (``how="mean" | "first" | …`` or a function; ``antialias=True`` low-pass filters first)."""
+    def analogs_at_point_rate(
+        self,
+        how: str | Callable[..., Any] = "mean",
+        *,
+        antialias: bool = False,
+        cutoff: float | None = None,
+        taps: int | None = None,
+        variable: str = "analogs",
+    ) -> xr.DataArray:
+        """Analog data at the point rate, (frame, channel): :func:`c3dxr.resample.analogs_at_point_rate`.
+
+        Parameters
+        ----------
+        how
+            ``"mean"``, ``"first"``, ``"last"``, ``"median"``, ``"min"``, ``"max"``, ``"sum"``,
+            ``"std"``, ``"var"``, ``"prod"``, or a function ``f(array, axis=...)``.
+        antialias, cutoff, taps
+            Low-pass filter first, with this -6 dB point (Hz) and length.
+        variable
+            The variable with a ``subsample`` dimension.
+
+        Returns
+        -------
+        xarray.DataArray
+            The variable without ``subsample``.
+
+        Raises
+        ------
+        ValueError
+            When the variable has no ``subsample`` dimension or ``how`` is not a reducer.
+        """
         from .analysis.resample import analogs_at_point_rate
 
-        return analogs_at_point_rate(self._ds, how, **kwargs)
+        return analogs_at_point_rate(self._ds, how, antialias=antialias, cutoff=cutoff, taps=taps, variable=variable)
 
-    def points_at_analog_rate(self, **kwargs: Any) -> xr.DataArray:
-        """Points interpolated onto the analog sample times: see :func:`c3dxr.resample.points_at_analog_rate`."""
+    def points_at_analog_rate(self, *, variable: str = "points", flat: bool = True) -> xr.DataArray:
+        """Points interpolated onto the analog sample times: :func:`c3dxr.resample.points_at_analog_rate`.
+
+        Parameters
+        ----------
+        variable
+            The variable along ``frame`` to interpolate.
+        flat
+            (sample, point, axis) when true, else (frame, subsample, point, axis).
+
+        Returns
+        -------
+        xarray.DataArray
+            The interpolated variable; NaN across gaps and after the last frame.
+        """
         from .analysis.resample import points_at_analog_rate
 
-        return points_at_analog_rate(self._ds, **kwargs)
+        return points_at_analog_rate(self._ds, variable=variable, flat=flat)
 
     def flat_analogs(self, variable: str = "analogs") -> xr.DataArray:
-        """Analog data as one (sample, channel) series with ``sample_time``; back with
-        :func:`c3dxr.resample.frame_analogs`."""
+        """Analog data as one (sample, channel) series with ``sample_time``: :func:`c3dxr.resample.flat_analogs`.
+
+        Back with :func:`c3dxr.resample.frame_analogs`.
+
+        Parameters
+        ----------
+        variable
+            A variable along ``frame`` (and ``subsample``).
+
+        Returns
+        -------
+        xarray.DataArray
+            (sample, the variable's other dimensions).
+        """
         from .analysis.resample import flat_analogs
 
         return flat_analogs(self._ds, variable)
@@ -149,8 +244,27 @@ class C3DAccessor:
     # -- tables (c3dxr.table) -------------------------------------------------------------
 
     def to_dataframe(self, variable: str = "points", *, form: str = "wide") -> Any:
-        """A variable as a pandas DataFrame indexed by time, ``form="wide"`` or ``"long"``; back
-        with :func:`c3dxr.table.from_dataframe`."""
+        """A variable as a pandas DataFrame indexed by time: :func:`c3dxr.table.to_dataframe`.
+
+        Back with :func:`c3dxr.table.from_dataframe`.
+
+        Parameters
+        ----------
+        variable
+            A variable along ``frame``.
+        form
+            ``"wide"`` or ``"long"``.
+
+        Returns
+        -------
+        pandas.DataFrame
+            The table, its ``attrs`` carrying what the way back needs.
+
+        Raises
+        ------
+        ValueError
+            When ``form`` is neither or the variable has no ``frame`` dimension.
+        """
         from .analysis.table import to_dataframe
 
         return to_dataframe(self._ds, variable, form=form)
@@ -158,65 +272,264 @@ class C3DAccessor:
     # -- events (c3dxr.event) -------------------------------------------------------------
 
     def events(self) -> Any:
-        """The events as a DataFrame: label, context, time, frame, in_data."""
+        """The events as a table sorted by time: :func:`c3dxr.event.events`.
+
+        Returns
+        -------
+        pandas.DataFrame
+            ``label``, ``context``, ``time``, ``frame``, ``in_data``.
+        """
         from .analysis.event import events
 
         return events(self._ds)
 
-    def between(self, start: float | str, end: float | str, **kwargs: Any) -> xr.Dataset:
-        """The frames from one event (a time or a label, ``context=``) to another."""
+    def between(
+        self, start: float | str, end: float | str, *, context: str | None = None, occurrence: int = 0
+    ) -> xr.Dataset:
+        """The frames from one event to another, both included: :func:`c3dxr.event.between`.
+
+        Parameters
+        ----------
+        start, end
+            Times in seconds or event labels (``end``: the first such event after ``start``).
+        context
+            The context of labelled events, e.g. ``"Left"``.
+        occurrence
+            Which event labelled ``start``, 0 for the first.
+
+        Returns
+        -------
+        xarray.Dataset
+            The Dataset restricted to those frames.
+
+        Raises
+        ------
+        KeyError
+            When no event matches a label.
+        """
         from .analysis.event import between
 
-        return between(self._ds, start, end, **kwargs)
+        return between(self._ds, start, end, context=context, occurrence=occurrence)
 
-    def around(self, at: float | str, **kwargs: Any) -> xr.Dataset:
-        """The frames from ``before`` seconds before an event to ``after`` seconds after it."""
+    def around(
+        self,
+        at: float | str,
+        *,
+        before: float = 0.0,
+        after: float = 0.0,
+        context: str | None = None,
+        occurrence: int = 0,
+    ) -> xr.Dataset:
+        """The frames from ``before`` seconds before an event to ``after`` seconds after it:
+        :func:`c3dxr.event.around`.
+
+        Parameters
+        ----------
+        at
+            A time in seconds or an event label.
+        before, after
+            Seconds to keep on either side.
+        context, occurrence
+            Which labelled event (see :meth:`between`).
+
+        Returns
+        -------
+        xarray.Dataset
+            The Dataset restricted to those frames.
+
+        Raises
+        ------
+        KeyError
+            When no event matches the label.
+        """
         from .analysis.event import around
 
-        return around(self._ds, at, **kwargs)
+        return around(self._ds, at, before=before, after=after, context=context, occurrence=occurrence)
 
-    def gait_cycles(self, **kwargs: Any) -> Any:
-        """Foot strike to next foot strike of each side, as a DataFrame (``context=`` for one side)."""
+    def gait_cycles(self, *, context: str | None = None, strike: str = "Foot Strike", off: str = "Foot Off") -> Any:
+        """Foot strike to next foot strike of each side, as a DataFrame: :func:`c3dxr.event.gait_cycles`.
+
+        Parameters
+        ----------
+        context
+            Only this context (side), e.g. ``"Left"``; every context when None.
+        strike, off
+            The labels of foot strikes and foot offs in this file.
+
+        Returns
+        -------
+        pandas.DataFrame
+            A row per cycle: ``context``, ``cycle``, ``start_time``, ``end_time``,
+            ``start_frame``, ``end_frame``, ``off_time``, ``stance`` (%).
+        """
         from .analysis.event import gait_cycles
 
-        return gait_cycles(self._ds, **kwargs)
+        return gait_cycles(self._ds, context=context, strike=strike, off=off)
 
-    def normalize(self, start: float | str, end: float | str, **kwargs: Any) -> xr.Dataset:
-        """The data from ``start`` to ``end`` on 0–100 % (``samples=101``): points by linear
-        interpolation, analog data averaged over each step (``analog="mean"``) or interpolated."""
+    def normalize(
+        self,
+        start: float | str,
+        end: float | str,
+        *,
+        samples: int = 101,
+        context: str | None = None,
+        analog: str = "mean",
+    ) -> xr.Dataset:
+        """The data from ``start`` to ``end`` on 0–100 %: points by linear interpolation, analog
+        data averaged over each step or interpolated: :func:`c3dxr.event.normalize`.
+
+        Parameters
+        ----------
+        start, end
+            Times in seconds or event labels.
+        samples
+            Points from 0 to 100 %.
+        context
+            The context of labelled events.
+        analog
+            ``"mean"`` (averaged over each output step) or ``"interpolate"``.
+
+        Returns
+        -------
+        xarray.Dataset
+            Along ``percent`` in place of ``frame`` (and ``subsample``).
+
+        Raises
+        ------
+        ValueError
+            When ``samples`` is below 2.
+        KeyError
+            When no event matches a label.
+        """
         from .analysis.event import normalize
 
-        return normalize(self._ds, start, end, **kwargs)
+        return normalize(self._ds, start, end, samples=samples, context=context, analog=analog)
 
-    def cycles(self, **kwargs: Any) -> xr.Dataset:
-        """Every gait cycle time-normalised and stacked along ``cycle``."""
+    def cycles(
+        self,
+        *,
+        context: str | None = None,
+        samples: int = 101,
+        strike: str = "Foot Strike",
+        off: str = "Foot Off",
+        analog: str = "mean",
+    ) -> xr.Dataset:
+        """Every gait cycle time-normalised and stacked along ``cycle``: :func:`c3dxr.event.cycles`.
+
+        Parameters
+        ----------
+        context
+            Only this context's cycles; every context when None.
+        samples
+            Points from 0 to 100 % per cycle.
+        strike, off
+            The labels of foot strikes and foot offs in this file.
+        analog
+            As for :meth:`normalize`.
+
+        Returns
+        -------
+        xarray.Dataset
+            Dimensions ``cycle`` and ``percent``, with ``cycle_context``, ``cycle_start_time``,
+            ``cycle_end_time`` and ``stance``.
+
+        Raises
+        ------
+        KeyError
+            When no context has two ``strike`` events.
+        """
         from .analysis.event import cycles
 
-        return cycles(self._ds, **kwargs)
+        return cycles(self._ds, context=context, samples=samples, strike=strike, off=off, analog=analog)
 
     # -- gaps (c3dxr.gap) -----------------------------------------------------------------
 
-    def gaps(self, **kwargs: Any) -> Any:
-        """The missing segments of each point as a DataFrame: point, start_frame, end_frame, length, …"""
+    def gaps(self, variable: str = "points", *, min_length: int = 1) -> Any:
+        """The missing segments of each point as a DataFrame: :func:`c3dxr.gap.gaps`.
+
+        Parameters
+        ----------
+        variable
+            A variable of dimensions (frame, point, axis) or (frame, point).
+        min_length
+            Runs shorter than this many frames are left out.
+
+        Returns
+        -------
+        pandas.DataFrame
+            ``point``, ``start_frame``, ``end_frame``, ``length``, ``start_time``,
+            ``end_time``, ``edge``.
+        """
         from .analysis.gap import gaps
 
-        return gaps(self._ds, **kwargs)
+        return gaps(self._ds, variable, min_length=min_length)
 
-    def valid_fraction(self) -> xr.DataArray:
-        """(point) the fraction of frames in which each point is present."""
+    def valid_fraction(self, variable: str = "points") -> xr.DataArray:
+        """The fraction of frames in which each point is present: :func:`c3dxr.gap.valid_fraction`.
+
+        Parameters
+        ----------
+        variable
+            A variable of dimensions (frame, point, axis) or (frame, point).
+
+        Returns
+        -------
+        xarray.DataArray
+            (point) from 0 to 1.
+        """
         from .analysis.gap import valid_fraction
 
-        return valid_fraction(self._ds)
+        return valid_fraction(self._ds, variable)
 
-    # -- force platforms (c3dxr.platform) -------------------------------------------------
+    # -- force platforms (c3dxr.forceplate) -----------------------------------------------
 
-    def platforms(self, **kwargs: Any) -> xr.Dataset:
-        """Force, moment, centre of pressure and free moment of each force plate in the lab frame,
-        (frame, subsample, platform, axis): see :func:`c3dxr.platform.forces` (``threshold=``,
-        ``baseline=``, ``loaded_force=``, ``cop_correction=``, ``errors=``)."""
+    def platforms(
+        self,
+        *,
+        threshold: float = 10.0,
+        baseline: bool = True,
+        loaded_force: float = 50.0,
+        cop_correction: bool = True,
+        errors: ErrorPolicy = "warn",
+    ) -> xr.Dataset:
+        """Force, moment, centre of pressure and free moment of each force plate in the lab frame:
+        :func:`c3dxr.forceplate.forces`.
+
+        Parameters
+        ----------
+        threshold
+            The normal force (N) below which the centre of pressure and free moment are NaN.
+        baseline
+            Subtract the mean over the FORCE_PLATFORM:ZERO frames first.
+        loaded_force
+            The force (N) from which a plate counts as loaded over the ZERO frames: its baseline
+            is then skipped, with a warning.
+        cop_correction
+            Apply a Kistler FPCOPPOLY correction where there is one.
+        errors
+            The quirk policy: ``"raise"``, ``"warn"`` or ``"ignore"``.
+
+        Returns
+        -------
+        xarray.Dataset
+            ``force``, ``moment``, ``moment_lab_origin``, ``centre_of_pressure``,
+            ``free_moment``: (frame, subsample, platform, axis).
+
+        Raises
+        ------
+        C3DError
+            When there are no ``analogs`` or a plate's parameters cannot be used.
+        """
         from .analysis.forceplate import forces
 
-        return forces(self._ds, **kwargs)
+        return forces(
+            self._ds,
+            threshold=threshold,
+            baseline=baseline,
+            loaded_force=loaded_force,
+            cop_correction=cop_correction,
+            errors=errors,
+        )
 
     # -- looking at the trial (c3dxr.view) ------------------------------------------------
 

@@ -65,7 +65,11 @@ def _stream_looks_like_c3d(stream: Any) -> bool:
 
 
 class C3DBackendEntrypoint(BackendEntrypoint):
-    """xarray engine ``"c3d"`` for C3D motion-capture files."""
+    """The xarray engine ``"c3d"`` for C3D motion-capture files.
+
+    Registered as the ``xarray.backends`` entry point ``c3d``, so that ``xr.open_dataset(path)``
+    finds it by itself; its constructor takes no argument, as xarray requires.
+    """
 
     description = "Open C3D motion-capture files (points, analogs, parameters, events)"
     url = "https://github.com/c3dxr/c3dxr"

@@ -19,9 +19,22 @@ PER_FILE_DIMS = ("event", "header_event")
 
 
 def as_trial(ds: xr.Dataset) -> xr.Dataset:
-    """One file's Dataset prepared for stacking: frames indexed 0.. from the trial's start (the
-    file's frame numbers and times kept as ``frame_number`` and ``time``), events dropped, the
-    per-point and per-channel texts kept only where all trials will agree (units)."""
+    """One file's Dataset prepared for stacking along ``trial``.
+
+    Frames are indexed 0, 1, ... from the trial's start (the file's frame numbers and times kept
+    as ``frame_number`` and ``time``), events dropped (they differ per file), and the per-point
+    and per-channel texts kept only where all trials will agree (units).
+
+    Parameters
+    ----------
+    ds
+        A Dataset of :func:`c3dxr.open_dataset`.
+
+    Returns
+    -------
+    xarray.Dataset
+        With a scalar ``source`` coordinate naming the file.
+    """
     source = ds.encoding.get("source", "")
     ds = ds.drop_dims([d for d in PER_FILE_DIMS if d in ds.dims])
     numbers = ds["frame"].values
@@ -64,12 +77,37 @@ def open_trials(
     and ``source`` (trial) say where each value came from.  Parameters that differ between the
     trials are left out of the attributes; those all trials share are kept.
 
-    ``chunks`` gives dask arrays (``{}`` for the files' natural chunks), as it does for
-    :func:`c3dxr.open_dataset`; ``parallel=True`` opens the files as dask tasks, on a
-    ``dask.distributed`` cluster when a client is active.  Without ``chunks`` each task also
-    decodes its file, so that the decoding runs in parallel and the tasks return numpy
-    arrays; with ``chunks`` the arrays stay lazy and decode wherever they are computed.
-    (``xarray.open_mfdataset`` cannot fill a missing camera mask with 0, hence this function.)
+    Parameters
+    ----------
+    paths
+        A list of files, a folder (its ``*.c3d`` files, sorted) or a glob pattern, local or a
+        URL; a list may hold paths, URLs and fsspec ``OpenFile`` objects.
+    errors
+        The quirk policy of :func:`c3dxr.open_dataset`, for every file.
+    chunks
+        Dask arrays, as for :func:`c3dxr.open_dataset` (``{}`` for the files' natural chunks).
+    parallel
+        Open the files as dask tasks, on a ``dask.distributed`` cluster when a client is active.
+        Without ``chunks`` each task also decodes its file, so that the decoding runs in parallel
+        and the tasks return numpy arrays; with ``chunks`` the arrays stay lazy and decode wherever
+        they are computed.
+    storage_options
+        Options of the URLs' filesystem, as fsspec takes them.
+
+    Returns
+    -------
+    xarray.Dataset
+        The trials stacked along ``trial``.
+
+    Raises
+    ------
+    FileNotFoundError
+        When ``paths`` names no C3D file.
+    C3DError
+        When a file is malformed (or has a quirk, under ``errors="raise"``).
+    ImportError
+        With ``parallel=True`` when dask is not installed (the message names the ``dask``
+        extra); with ``chunks``, xarray's own error.
     """
     files = _remote_files(paths, storage_options) if isinstance(paths, str) and is_url(paths) else _files(paths)
     if not files:
@@ -83,7 +121,10 @@ def open_trials(
         return one(path).load()
 
     if parallel:
-        import dask
+        try:
+            import dask
+        except ImportError as exc:
+            raise ImportError('open_trials(parallel=True) needs dask: pip install "c3dxr[dask]"') from exc
 
         task = one if chunks is not None else loaded
         datasets = list(dask.compute(*[dask.delayed(task)(f) for f in files]))

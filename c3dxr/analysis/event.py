@@ -65,16 +65,53 @@ def _strings(ds: xr.Dataset, name: str, n: int) -> np.ndarray:
 
 
 def time_to_frame(ds: xr.Dataset, times: Any) -> np.ndarray:
-    """Frame numbers of times in seconds: ``floor(t × POINT:RATE + 0.5) + origin`` (origin 1 in
-    files that count from 1, see :func:`c3dxr.resample.frame_origin`)."""
+    """Frame numbers of times, in the file's frame numbering.
+
+    ``floor(t × POINT:RATE + 0.5) + origin``, the origin being 1 in files that count frames from
+    1 (see :func:`c3dxr.resample.frame_origin`): the frame whose ``time`` is nearest ``t``.
+
+    Parameters
+    ----------
+    ds
+        The Dataset whose rate and frame numbering apply.
+    times
+        Times in seconds on the ``time`` clock: a number or an array.
+
+    Returns
+    -------
+    numpy.ndarray
+        The frame numbers (int64), of the shape of ``times``.
+
+    Raises
+    ------
+    ValueError
+        When the Dataset says no point rate (see :func:`c3dxr.resample.point_rate`).
+    """
     t = np.asarray(times, dtype=np.float64)
     return (np.floor(t * point_rate(ds) + 0.5) + frame_origin(ds)).astype(np.int64)
 
 
 def events(ds: xr.Dataset) -> pd.DataFrame:
-    """The events as a table sorted by time: ``label``, ``context``, ``time`` (s), ``frame``
-    (absolute frame number) and ``in_data`` (the frame is one of the Dataset's), indexed by the
-    position along ``event``."""
+    """The events as a table sorted by time.
+
+    Parameters
+    ----------
+    ds
+        A Dataset with an ``event`` dimension (``event_time``, ``event_label``,
+        ``event_context``); one without gives an empty table.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``label``, ``context``, ``time`` (s), ``frame`` (the absolute frame number, see
+        :func:`time_to_frame`) and ``in_data`` (whether that frame is one of the Dataset's),
+        indexed by the position along ``event``.
+
+    Raises
+    ------
+    ValueError
+        When the Dataset has events but says no point rate.
+    """
     n = ds.sizes.get("event", 0)
     time = np.asarray(ds["event_time"].values, dtype=np.float64) if "event_time" in ds.coords else np.zeros(n)
     frame = time_to_frame(ds, time) if n else np.zeros(0, dtype=np.int64)
@@ -118,9 +155,36 @@ def _event_time(ds: xr.Dataset, ref: EventRef, context: str | None, occurrence: 
 def between(
     ds: xr.Dataset, start: EventRef, end: EventRef, *, context: str | None = None, occurrence: int = 0
 ) -> xr.Dataset:
-    """The frames from the frame of ``start`` to the frame of ``end``, both included (a cycle
-    from strike to strike includes both strike frames).  The event dimension is kept whole,
-    as a slice along ``frame`` keeps it."""
+    """The frames from the frame of ``start`` to the frame of ``end``, both included.
+
+    A cycle from strike to strike includes both strike frames.  The ``event`` dimension is kept
+    whole, as a slice along ``frame`` keeps it.
+
+    Parameters
+    ----------
+    ds
+        The Dataset to cut.
+    start
+        A time in seconds, or an event label (the ``occurrence``-th such event of ``context``).
+    end
+        A time in seconds, or an event label: the first such event of ``context`` after ``start``.
+    context
+        The context (side) of labelled events, e.g. ``"Left"``; any context when None.
+    occurrence
+        Which event labelled ``start`` to start from, 0 for the first.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``ds`` restricted to those frames.
+
+    Raises
+    ------
+    KeyError
+        When no event matches a label (the message lists the labels there are).
+    ValueError
+        When ``end`` lies before ``start``.
+    """
     t0 = _event_time(ds, start, context, occurrence, None)
     t1 = _event_time(ds, end, context, 0, t0)
     if t1 < t0:
@@ -138,7 +202,31 @@ def around(
     context: str | None = None,
     occurrence: int = 0,
 ) -> xr.Dataset:
-    """The frames from ``before`` seconds before the event ``at`` to ``after`` seconds after it."""
+    """The frames from ``before`` seconds before an event to ``after`` seconds after it.
+
+    Parameters
+    ----------
+    ds
+        The Dataset to cut.
+    at
+        A time in seconds, or an event label (the ``occurrence``-th such event of ``context``).
+    before, after
+        Seconds to keep on either side of the event.
+    context
+        The context of a labelled event; any when None.
+    occurrence
+        Which event labelled ``at``, 0 for the first.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``ds`` restricted to those frames.
+
+    Raises
+    ------
+    KeyError
+        When no event matches the label.
+    """
     t = _event_time(ds, at, context, occurrence, None)
     f0, f1 = time_to_frame(ds, [t - before, t + after])
     return ds.sel(frame=slice(int(f0), int(f1)))
@@ -147,10 +235,31 @@ def around(
 def gait_cycles(ds: xr.Dataset, *, context: str | None = None, strike: str = STRIKE, off: str = OFF) -> pd.DataFrame:
     """Gait cycles: each ``strike`` event to the next ``strike`` of the same context (side).
 
-    Columns ``context``, ``cycle`` (0, 1, … within the context), ``start_time``, ``end_time``,
-    ``start_frame``, ``end_frame``, ``off_time`` (the first ``off`` event of the same context
-    inside the cycle, NaN if none) and ``stance`` (its place in the cycle, 0–100 %).  Sorted by
-    start time; only the given context when ``context`` is set."""
+    Parameters
+    ----------
+    ds
+        A Dataset with events.
+    context
+        Only the cycles of this context (e.g. ``"Left"``); every context when None.
+    strike, off
+        The labels of foot strikes and foot offs, ``"Foot Strike"`` and ``"Foot Off"`` by default
+        (Vicon's spelling; other systems write "Heel Strike", "Toe Off", ...), matched as
+        :func:`spelling` says.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``context``, ``cycle`` (0, 1, ... within the context), ``start_time``,
+        ``end_time``, ``start_frame``, ``end_frame``, ``off_time`` (the first ``off`` event of the
+        same context inside the cycle, NaN if none) and ``stance`` (its place in the cycle,
+        0-100 %), sorted by start time.  Empty, with a ``UserWarning`` saying what events there
+        are, when no context has two strikes.
+
+    Raises
+    ------
+    ValueError
+        When the Dataset has events but says no point rate.
+    """
     table = events(ds)
     if context is not None:
         table = table[_matching(table["context"], context)]
@@ -226,28 +335,47 @@ def normalize(
     context: str | None = None,
     analog: str = "mean",
 ) -> xr.Dataset | xr.DataArray:
-    """The data from ``start`` to ``end`` time-normalised to 0–100 % on ``samples`` points.
+    """The data from ``start`` to ``end`` time-normalised to 0-100 % on ``samples`` points.
 
-    Each variable along ``frame`` is linearly interpolated on ``time`` (analog data, with a
-    ``subsample`` dimension, on its ``sample_time`` at the analog rate) onto the times
-    ``start + (end − start) · percent / 100``; the result has a ``percent`` dimension in place of
-    ``frame`` (and ``subsample``), and a ``time`` coordinate along it.  Values between a valid
-    and a missing frame are NaN (:func:`c3dxr.resample.interpolate`).  Integer variables
-    (camera masks) are left out.  Event labels need a Dataset (for its events).
+    Each point variable along ``frame`` is linearly interpolated on ``time`` onto the times
+    ``start + (end - start) · percent / 100``; the result has a ``percent`` dimension in place of
+    ``frame`` (and ``subsample``), and a ``time`` coordinate along it.  Values between a valid and
+    a missing frame are NaN (:func:`c3dxr.analysis.resample.interpolate`).  Integer variables
+    (camera masks) are left out.
 
-    ``analog`` says how analog data (1000 Hz EMG, say, onto 101 points) are brought to the
-    output points: ``"mean"`` (the default) averages the signal over each output step, the
-    mean of its linear interpolant over ``time ± step / 2`` (within the data), a low-pass
-    (box filter) that keeps the signal's envelope where picking samples would alias it to
-    noise; a linear signal comes out exactly.  A window holding a missing sample is NaN.
-    ``"interpolate"`` interpolates linearly at the output times, as for points.
+    Analog data (with a ``subsample`` dimension, on its ``sample_time`` at the analog rate: 1000 Hz
+    EMG onto 101 points, say) are brought to the output points as ``analog`` says: ``"mean"``
+    averages the signal over each output step, the mean of its linear interpolant over
+    ``time ± step / 2`` (within the data), a low-pass (box filter) that keeps the signal's
+    envelope where picking samples would alias it to noise; a linear signal comes out exactly.
+    A window holding a missing sample is NaN.  ``"interpolate"`` interpolates linearly at the
+    output times, as for points.
+
+    Parameters
+    ----------
+    obj
+        A Dataset, or one of its DataArrays (times only: event labels need a Dataset's events).
+    start, end
+        Times in seconds, or event labels (``end``: the first such event after ``start``).
+    samples
+        Points from 0 to 100 %, at least 2.
+    context
+        The context of labelled events; any when None.
+    analog
+        ``"mean"`` or ``"interpolate"``: how analog data reach the output points (above).
+
+    Returns
+    -------
+    xarray.Dataset or xarray.DataArray
+        Of the kind of ``obj``, along ``percent``.
 
     Raises
     ------
     ValueError
-        ``samples`` below 2, or ``analog`` neither "mean" nor "interpolate".
+        When ``samples`` is below 2, or ``analog`` is neither "mean" nor "interpolate".
     KeyError
-        An event label with no such event."""
+        When no event matches a label.
+    """
     if samples < 2:
         raise ValueError(f"samples must be at least 2, not {samples}")
     if analog not in ("mean", "interpolate"):
@@ -348,10 +476,36 @@ def cycles(
     off: str = OFF,
     analog: str = "mean",
 ) -> xr.Dataset:
-    """Every gait cycle (:func:`gait_cycles`) time-normalised (:func:`normalize`) and stacked
-    along a ``cycle`` dimension, with coordinates ``cycle_context``, ``cycle_start_time``,
-    ``cycle_end_time`` and ``stance`` (%).  Cycles reaching beyond the data are NaN there.
-    ``analog`` as for :func:`normalize` (``"mean"``: averaged over each output step)."""
+    """Every gait cycle time-normalised and stacked along a ``cycle`` dimension.
+
+    The cycles of :func:`gait_cycles`, each through :func:`normalize`; coordinates
+    ``cycle_context``, ``cycle_start_time``, ``cycle_end_time`` and ``stance`` (%) describe them.
+    Cycles reaching beyond the data are NaN there.
+
+    Parameters
+    ----------
+    ds
+        A Dataset with events.
+    context
+        Only the cycles of this context; every context when None.
+    samples
+        Points from 0 to 100 % per cycle.
+    strike, off
+        The labels of foot strikes and foot offs (see :func:`gait_cycles`).
+    analog
+        As for :func:`normalize` (``"mean"``: averaged over each output step).
+
+    Returns
+    -------
+    xarray.Dataset
+        Dimensions ``cycle`` and ``percent`` in place of ``frame`` (and ``subsample``).
+
+    Raises
+    ------
+    KeyError
+        When there is no cycle: fewer than two ``strike`` events in every context (the message
+        says what events there are).
+    """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # said by the error below
         table = gait_cycles(ds, context=context, strike=strike, off=off)

@@ -82,7 +82,25 @@ VARIABLES = {  # name -> (long_name, units with {length} = POINT:UNITS)
 
 @dataclass(frozen=True)
 class Plate:
-    """One supported plate's parameters, as used."""
+    """One supported plate's parameters, as used.
+
+    Attributes
+    ----------
+    number
+        Its 1-based FORCE_PLATFORM column.
+    kind
+        Its TYPE, 1-4.
+    corners
+        (3, 4) lab coordinates, corner k in column k.
+    origin
+        (3,) plate coordinates, after the sign convention of :func:`plate_origin`.
+    channels
+        0-based positions along the Dataset's ``channel`` dimension of the signals it reads.
+    cal_matrix
+        (6, 6) for type 4, else None.
+    cop_poly
+        (12,) Kistler FPCOPPOLY coefficients for type 3, or None.
+    """
 
     number: int  # 1-based FORCE_PLATFORM column
     kind: int  # TYPE
@@ -115,22 +133,45 @@ def forces(
 ) -> xr.Dataset:
     """Force, moment, centre of pressure and free moment of every supported plate, in the lab.
 
-    Returns a Dataset with ``force``, ``moment`` (about the surface centre),
-    ``moment_lab_origin``, ``centre_of_pressure`` and ``free_moment``, each
-    ``(frame, subsample, platform, axis)`` float64 in lab coordinates, and the plates' ``type``,
-    ``corners``, ``centre``, ``origin`` (plate coordinates, as used) and ``rotation`` (plate ->
-    lab) as coordinates.  ``threshold`` is the normal force (in N, magnitude) below which the
-    centre of pressure and free moment are NaN; ``baseline`` removes the mean over the ZERO
-    frames, unless the force it would remove reaches ``loaded_force`` (N, magnitude): the
-    plate was loaded then (a static trial, a calibration), so its baseline is skipped with a
-    warning giving that force; the ``baselined`` coordinate says which plates had one.
-    ``cop_correction`` applies a Kistler FPCOPPOLY.  The conventions are in the module
-    docstring.  ``errors`` handles the repairable quirks as :func:`c3dxr.open_dataset` does: an
-    unsupported TYPE, a CHANNEL naming channels the Dataset lacks, degenerate CORNERS or a bad
-    CAL_MATRIX leave that plate out (the others are computed), a missing CAL_MATRIX gives the
-    identity, a ZERO range outside the data or a loaded one removes no baseline.  Parameters
-    that no plate can use (too few CORNERS, ...) raise :class:`~c3dxr.C3DError`.  A Dataset
-    without plates gives ``platform`` of size 0.
+    The conventions (axes, ORIGIN signs, types, ZERO, thresholds) are in the module docstring.
+
+    Parameters
+    ----------
+    ds
+        A Dataset with ``analogs`` (frame, subsample, channel) and the FORCE_PLATFORM parameters
+        as ``GROUP:NAME`` attributes.
+    threshold
+        The normal force (N, magnitude) below which the centre of pressure and the free moment
+        are NaN.
+    baseline
+        Subtract each load signal's mean over the ZERO frames first.
+    loaded_force
+        N, magnitude: when the force a baseline would remove reaches it, the plate was loaded
+        over the ZERO frames (a static trial, a calibration), so its baseline is skipped with a
+        warning giving that force; the ``baselined`` coordinate says which plates had one.
+    cop_correction
+        Apply a Kistler FPCOPPOLY correction to type-3 plates that have one.
+    errors
+        What happens to a repairable quirk, as for :func:`c3dxr.open_dataset` (``"raise"``,
+        ``"warn"`` with a :class:`~c3dxr.C3DWarning`, or ``"ignore"``): an unsupported TYPE, a
+        CHANNEL naming channels the Dataset lacks, degenerate CORNERS or a bad CAL_MATRIX leave
+        that plate out (the others are computed), a missing CAL_MATRIX gives the identity, a
+        ZERO range outside the data or a loaded one removes no baseline.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``force``, ``moment`` (about the surface centre), ``moment_lab_origin``,
+        ``centre_of_pressure`` and ``free_moment``, each (frame, subsample, platform, axis)
+        float64 in lab coordinates, with the plates' ``type``, ``corners``, ``centre``, ``origin``
+        (plate coordinates, as used) and ``rotation`` (plate to lab) as coordinates.  A Dataset
+        without plates gives ``platform`` of size 0.
+
+    Raises
+    ------
+    C3DError
+        When there is no ``analogs`` (frame, subsample, channel), when parameters no plate can use
+        (too few CORNERS, ...), or a quirk under ``errors="raise"``.
     """
     errors = check_policy(errors)
     if "analogs" not in ds or ds["analogs"].dims != ("frame", "subsample", "channel"):
@@ -166,7 +207,25 @@ def forces(
 
 
 def read_plates(ds: xr.Dataset, errors: ErrorPolicy = "warn") -> list[Plate]:
-    """The supported plates of FORCE_PLATFORM; unsupported types are reported and left out."""
+    """The supported plates of the FORCE_PLATFORM parameters.
+
+    Parameters
+    ----------
+    ds
+        The Dataset.
+    errors
+        The policy for unsupported types and other repairable quirks (see :func:`forces`).
+
+    Returns
+    -------
+    list of Plate
+        In FORCE_PLATFORM order, unsupported types left out (and reported).
+
+    Raises
+    ------
+    C3DError
+        As :func:`forces`.
+    """
     used = _used(ds, errors)
     if used == 0:
         return []
@@ -205,8 +264,20 @@ def plate_origin(kind: int, stored: np.ndarray) -> np.ndarray:
 
     Types 2 and 4: the whole vector negated when oz > 0 (the old AMTI sign: then it points from
     the surface to the transducer).  Type 3: (a, b, az0) with az0 made negative (the sensor plane
-    lies below the surface); a and b are kept as stored, since the Kistler formulas place sensor
-    1 at (+a, +b) whatever sign the writer gave the depth.  Type 1: (0, 0, oz), unused.
+    lies below the surface); a and b are kept as stored, since the Kistler formulas place sensor 1
+    at (+a, +b) whatever sign the writer gave the depth.  Type 1: (0, 0, -|oz|), unused.
+
+    Parameters
+    ----------
+    kind
+        The plate's TYPE.
+    stored
+        Its three ORIGIN values.
+
+    Returns
+    -------
+    numpy.ndarray
+        (3,) float64.
     """
     o = np.asarray(stored, np.float64)
     if kind == 1:
@@ -217,7 +288,23 @@ def plate_origin(kind: int, stored: np.ndarray) -> np.ndarray:
 
 
 def plate_rotation(corners: np.ndarray) -> np.ndarray:
-    """The plate -> lab rotation (plate axes as columns) from the (3, 4) corners."""
+    """The plate to lab rotation from the plate's corners.
+
+    Parameters
+    ----------
+    corners
+        (3, 4): the lab coordinates of corners c1-c4 as columns (docs/format.md §7.4).
+
+    Returns
+    -------
+    numpy.ndarray
+        (3, 3), the plate's unit x, y and z axes as columns.
+
+    Raises
+    ------
+    C3DError
+        When the corners do not span a plane.
+    """
     c1, c2, _, c4 = np.asarray(corners, np.float64).T
     x = c1 - c2
     z = np.cross(x, c1 - c4)
@@ -230,7 +317,26 @@ def plate_rotation(corners: np.ndarray) -> np.ndarray:
 
 
 def baseline_frames(ds: xr.Dataset, errors: ErrorPolicy = "warn") -> tuple[int, int] | None:
-    """The ZERO range as 1-based positions along ``frame`` (first, last), or None for none."""
+    """The ZERO range as 1-based positions along ``frame``, or None for no baseline.
+
+    Parameters
+    ----------
+    ds
+        The Dataset.
+    errors
+        The policy for a range reaching beyond the frames the Dataset holds (cut to them, or no
+        baseline when it starts after them).
+
+    Returns
+    -------
+    tuple of int, or None
+        (first, last); None without ZERO, for [0, 0], and when last < first (Vicon's [1, 0]).
+
+    Raises
+    ------
+    C3DError
+        When ZERO holds fewer than two values, or a quirk under ``errors="raise"``.
+    """
     key = f"{GROUP}:ZERO"
     if key not in ds.attrs:
         return None
@@ -386,7 +492,23 @@ def _unloaded(plate: Plate, means: np.ndarray, frames: tuple[int, int], limit: f
 
 
 def remove_baseline(signals: np.ndarray, means: np.ndarray, loads: tuple[int, ...]) -> np.ndarray:
-    """``signals`` (frame, subsample, signal) less ``means`` (signal) for each signal in ``loads``."""
+    """Signals less their baseline means.
+
+    Parameters
+    ----------
+    signals
+        (frame, subsample, signal).
+    means
+        (signal): the baseline of each signal.
+    loads
+        The positions along ``signal`` to shift (a type-1 plate's COP signals are positions, not
+        loads).
+
+    Returns
+    -------
+    numpy.ndarray
+        A new array of the shape of ``signals``.
+    """
     out = signals.copy()
     loads_ = list(loads)
     out[..., loads_] -= means[loads_]
@@ -396,9 +518,27 @@ def remove_baseline(signals: np.ndarray, means: np.ndarray, loads: tuple[int, ..
 def plate_wrench(
     plate: Plate, signals: np.ndarray, cop_correction: bool = True, length: str = ""
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Force, moment about the surface centre, COP (relative to the centre) and free moment Tz, in
-    plate coordinates, from ``signals`` (sample, signal): arrays (sample, 3) and (sample,).
-    The COP is computed wherever Fz is not zero (no threshold here)."""
+    """Force, moment, centre of pressure and free moment of one plate, in plate coordinates.
+
+    The COP is computed wherever Fz is not zero (no threshold here).
+
+    Parameters
+    ----------
+    plate
+        The plate.
+    signals
+        (sample, signal): its channels, in the order of its type.
+    cop_correction
+        Apply the plate's Kistler FPCOPPOLY, when it has one.
+    length
+        POINT:UNITS, for the millimetres the Kistler polynomial is in.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        Force, moment about the surface centre and COP relative to the centre, (sample, 3) each,
+        and the free moment Tz, (sample,).
+    """
     if plate.kind == 1:
         force = signals[:, :3]
         cop = np.stack([signals[:, 3], signals[:, 4], np.zeros(len(signals))], axis=1)
@@ -444,7 +584,25 @@ def _kistler_cop_correction(cop: np.ndarray, poly: np.ndarray, mm: float) -> np.
 def lab_wrench(
     plate: Plate, signals: np.ndarray, threshold: float, cop_correction: bool = True, length: str = ""
 ) -> dict[str, np.ndarray]:
-    """The plate's variables in the lab frame from ``signals`` (sample, signal): (sample, 3) each."""
+    """One plate's output variables in the lab frame.
+
+    Parameters
+    ----------
+    plate
+        The plate.
+    signals
+        (sample, signal): its channels, in the order of its type.
+    threshold
+        The normal force below which the COP and free moment are NaN.
+    cop_correction, length
+        As for :func:`plate_wrench`.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        ``force``, ``moment``, ``moment_lab_origin``, ``centre_of_pressure`` and ``free_moment``,
+        (sample, 3) each.
+    """
     force, moment, cop, tz = plate_wrench(plate, signals, cop_correction, length)
     rotation, centre = plate.rotation, plate.centre
     loaded = np.abs(force[:, 2]) >= threshold

@@ -14,7 +14,25 @@ COLUMNS = ["point", "start_frame", "end_frame", "length", "start_time", "end_tim
 
 
 def missing(ds: xr.Dataset, variable: str = "points") -> xr.DataArray:
-    """(frame, point) True where the point is missing (any axis NaN)."""
+    """Where each point is missing: any of its coordinates NaN.
+
+    Parameters
+    ----------
+    ds
+        The Dataset.
+    variable
+        A variable of dimensions (frame, point, axis) or (frame, point).
+
+    Returns
+    -------
+    xarray.DataArray
+        (frame, point) booleans, True where the point is missing.
+
+    Raises
+    ------
+    ValueError
+        When the variable has dimensions besides frame, point and axis.
+    """
     da = ds[variable]
     other = [d for d in da.dims if d not in ("frame", "point", "axis")]
     if other:
@@ -46,10 +64,28 @@ def runs(flags: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def gaps(ds: xr.Dataset, variable: str = "points", *, min_length: int = 1) -> pd.DataFrame:
     """The missing segments: one row per run of consecutive missing frames of a point.
 
-    Columns ``point``, ``start_frame`` and ``end_frame`` (absolute frame numbers, both
-    included), ``length`` (frames), ``start_time`` / ``end_time`` (s) and ``edge`` (the run
-    touches the first or last frame, so it cannot be interpolated across).  Sorted by point, in
-    the Dataset's point order, then by frame; runs shorter than ``min_length`` are left out."""
+    Parameters
+    ----------
+    ds
+        The Dataset.
+    variable
+        A variable of dimensions (frame, point, axis) or (frame, point).
+    min_length
+        Runs shorter than this many frames are left out.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``point``, ``start_frame`` and ``end_frame`` (absolute frame numbers, both
+        included), ``length`` (frames), ``start_time`` / ``end_time`` (s) and ``edge`` (the run
+        touches the first or last frame, so it cannot be interpolated across); sorted by point, in
+        the Dataset's point order, then by frame.
+
+    Raises
+    ------
+    ValueError
+        As :func:`missing`.
+    """
     gone = missing(ds, variable).transpose("point", "frame").values
     n_points, n_frames = gone.shape
     frames = np.asarray(ds["frame"].values, dtype=np.int64)
@@ -74,7 +110,25 @@ def gaps(ds: xr.Dataset, variable: str = "points", *, min_length: int = 1) -> pd
 
 
 def valid_fraction(ds: xr.Dataset, variable: str = "points") -> xr.DataArray:
-    """(point) the fraction of frames in which the point is present, 0–1 (NaN without frames)."""
+    """The fraction of frames in which each point is present.
+
+    Parameters
+    ----------
+    ds
+        The Dataset.
+    variable
+        A variable of dimensions (frame, point, axis) or (frame, point).
+
+    Returns
+    -------
+    xarray.DataArray
+        (point) from 0 to 1, NaN when there are no frames.
+
+    Raises
+    ------
+    ValueError
+        As :func:`missing`.
+    """
     gone = missing(ds, variable)
     n = gone.sizes["frame"]
     present = (~gone).sum("frame").astype(np.float64)

@@ -47,9 +47,25 @@ def _positive(value: Any) -> float | None:
 
 
 def point_rate(ds: xr.Dataset) -> float:
-    """POINT:RATE in Hz: the attribute when positive, else the header's frame rate (a file
-    without POINT:RATE keeps it in ``c3d_header``: exactly the stored float), else the step of
-    the ``time`` coordinate."""
+    """POINT:RATE in Hz.
+
+    Parameters
+    ----------
+    ds
+        The Dataset.
+
+    Returns
+    -------
+    float
+        The ``POINT:RATE`` attribute when it is a positive number, else the header's frame rate
+        (a file without POINT:RATE keeps it in ``c3d_header``: exactly the stored float), else
+        1 / the median step of the ``time`` coordinate.
+
+    Raises
+    ------
+    ValueError
+        When none gives a rate.
+    """
     for stored in (ds.attrs.get("POINT:RATE"), _header_fields(ds).get("frame_rate")):
         rate = _positive(stored)
         if rate is not None:
@@ -65,9 +81,25 @@ def analog_rate(ds: xr.Dataset) -> float:
     """The rate the analog samples are on, in Hz: POINT:RATE × subsamples per frame.
 
     ANALOG:RATE is that rate as stored (float32) and is returned when it agrees with it (to
-    1e-3 of itself, the reader's tolerance).  A file whose ANALOG:RATE /
-    POINT:RATE is not a whole number lays its samples out by header word 10: the samples are
-    then on POINT:RATE × word 10, whatever ANALOG:RATE says (the attribute is kept as stored)."""
+    1e-3 of itself, the reader's tolerance).  A file whose ANALOG:RATE / POINT:RATE is not a
+    whole number lays its samples out by header word 10: the samples are then on
+    POINT:RATE × word 10, whatever ANALOG:RATE says (the attribute is kept as stored).
+
+    Parameters
+    ----------
+    ds
+        The Dataset whose attributes and ``subsample`` dimension say the rate.
+
+    Returns
+    -------
+    float
+        Samples per second of each analog channel.
+
+    Raises
+    ------
+    ValueError
+        When the point rate is unknown (see :func:`point_rate`).
+    """
     rate = point_rate(ds)
     on_data = rate * ds.sizes.get("subsample", 1)
     stored = _positive(ds.attrs.get("ANALOG:RATE"))
@@ -86,8 +118,21 @@ def _header_fields(ds: xr.Dataset) -> dict[str, Any]:
 
 
 def frame_origin(ds: xr.Dataset) -> int:
-    """The frame whose time is 0: ``frame = round(time × POINT:RATE) + origin`` (1 for the files
-    that count frames from 1, docs/format.md §7.5)."""
+    """The frame whose time is 0: ``frame = round(time × POINT:RATE) + origin``.
+
+    Files count frames from 1 (docs/format.md §7.5); a Dataset whose ``time`` and ``frame``
+    coordinates say otherwise gives its own origin.
+
+    Parameters
+    ----------
+    ds
+        The Dataset.
+
+    Returns
+    -------
+    int
+        The origin: 1 when the Dataset has no frames, no ``time`` or no known rate.
+    """
     if "frame" in ds.coords and ds.sizes.get("frame", 0) and "time" in ds.coords and ds["time"].ndim == 1:
         t0 = float(ds["time"].values[0])
         try:
@@ -113,13 +158,33 @@ def frame_times(ds: xr.Dataset) -> np.ndarray:
 
 
 def interpolate(values: np.ndarray, times: np.ndarray, new_times: np.ndarray, *, axis: int = 0) -> np.ndarray:
-    """Linear interpolation of ``values`` sampled at increasing ``times`` (along ``axis``) onto
-    ``new_times``, vectorised over every other axis.
+    """Linear interpolation of ``values`` sampled at increasing ``times`` onto ``new_times``.
 
-    A new time between two samples is NaN when either of them is NaN, so gaps stay gaps, except
-    that one within :data:`SNAP` of a step from a valid sample takes that sample's value; one
-    outside ``[times[0], times[-1]]`` (by more than SNAP) is NaN: no extrapolation.  The result
-    is float64.
+    Vectorised over every axis but ``axis``.  A new time between two samples is NaN when either of
+    them is NaN, so gaps stay gaps, except that one within :data:`SNAP` of a step from a valid
+    sample takes that sample's value; one outside ``[times[0], times[-1]]`` (by more than SNAP) is
+    NaN: no extrapolation.
+
+    Parameters
+    ----------
+    values
+        The samples, ``len(times)`` along ``axis``.
+    times
+        Their times, increasing.
+    new_times
+        The times to interpolate at.
+    axis
+        The axis of ``values`` that ``times`` runs along.
+
+    Returns
+    -------
+    numpy.ndarray
+        float64, ``len(new_times)`` along ``axis``, the other axes as in ``values``.
+
+    Raises
+    ------
+    ValueError
+        When ``values`` and ``times`` differ in length along ``axis``.
     """
     values = np.moveaxis(np.asarray(values), axis, 0)
     times = np.asarray(times, dtype=np.float64)
@@ -153,8 +218,31 @@ def interpolate(values: np.ndarray, times: np.ndarray, new_times: np.ndarray, *,
 
 
 def interpolate_dim(da: xr.DataArray, dim: str, times: np.ndarray, new_times: np.ndarray, new_dim: str) -> xr.DataArray:
-    """:func:`interpolate` on a DataArray: ``dim`` (sampled at ``times``) becomes ``new_dim``
-    of length ``len(new_times)``; coordinates along ``dim`` are dropped, the others kept."""
+    """:func:`interpolate` on a DataArray: ``dim``, sampled at ``times``, becomes ``new_dim``.
+
+    Parameters
+    ----------
+    da
+        The DataArray.
+    dim
+        Its dimension to interpolate along.
+    times
+        The times of ``dim``'s entries.
+    new_times
+        The times to interpolate at.
+    new_dim
+        The name of the new dimension, of length ``len(new_times)``.
+
+    Returns
+    -------
+    xarray.DataArray
+        ``new_dim`` first; the coordinates along ``dim`` dropped, the others kept.
+
+    Raises
+    ------
+    ValueError
+        As :func:`interpolate`.
+    """
     rest = [d for d in da.dims if d != dim]
     values = interpolate(da.transpose(dim, *rest).values, times, new_times)
     coords = {name: c for name, c in da.coords.items() if dim not in c.dims}
@@ -165,12 +253,31 @@ def interpolate_dim(da: xr.DataArray, dim: str, times: np.ndarray, new_times: np
 
 
 def flat_analogs(ds: xr.Dataset, variable: str = "analogs") -> xr.DataArray:
-    """The analog data as one series: (frame, subsample, …) → (sample, …).
+    """The analog data as one series: (frame, subsample, ...) to (sample, ...).
 
     Coordinates along ``sample``: ``sample`` (sample numbers, see the module docstring),
     ``sample_time`` (``time + subsample / ANALOG:RATE``, seconds), ``frame`` and ``subsample``
     (which :func:`frame_analogs` uses to go back).  The DataArray's attributes gain
     ``ANALOG:RATE`` and ``POINT:RATE``.
+
+    Parameters
+    ----------
+    ds
+        The Dataset.
+    variable
+        A variable along ``frame`` (``subsample`` optional, as one subsample when missing).
+
+    Returns
+    -------
+    xarray.DataArray
+        (sample, the variable's other dimensions).
+
+    Raises
+    ------
+    KeyError
+        When ``ds`` has no ``variable``.
+    ValueError
+        When the rates are unknown (see :func:`point_rate`).
     """
     da = ds[variable]
     n_frames, n_sub = ds.sizes.get("frame", 0), ds.sizes.get("subsample", 1)
@@ -198,11 +305,31 @@ def flat_analogs(ds: xr.Dataset, variable: str = "analogs") -> xr.DataArray:
 
 
 def frame_analogs(flat: xr.DataArray, *, rate: float | None = None) -> xr.DataArray:
-    """Back from (sample, …) to (frame, subsample, …), using the ``frame`` and ``subsample``
-    coordinates along ``sample`` (as :func:`flat_analogs` makes them).  Frames between the
-    first and the last that no sample covers are NaN.  ``time`` is the ``sample_time`` of each
-    frame's first subsample (less ``subsample / rate``, ``rate`` defaulting to the
-    DataArray's ``ANALOG:RATE`` attribute, when that subsample is missing)."""
+    """Back from (sample, ...) to (frame, subsample, ...).
+
+    Uses the ``frame`` and ``subsample`` coordinates along ``sample``, as :func:`flat_analogs`
+    makes them.  Frames between the first and the last that no sample covers are NaN.  ``time`` is
+    the ``sample_time`` of each frame's first subsample (less ``subsample / rate`` when that
+    subsample is missing).
+
+    Parameters
+    ----------
+    flat
+        A DataArray along ``sample`` with ``frame`` and ``subsample`` coordinates.
+    rate
+        The analog rate for ``time`` where a frame's first subsample is missing; by default the
+        DataArray's ``ANALOG:RATE`` attribute.
+
+    Returns
+    -------
+    xarray.DataArray
+        (frame, subsample, the other dimensions).
+
+    Raises
+    ------
+    ValueError
+        When ``frame`` or ``subsample`` is not a coordinate along ``sample``.
+    """
     for name in ("frame", "subsample"):
         if name not in flat.coords or flat[name].dims != ("sample",):
             raise ValueError(f"frame_analogs needs a {name!r} coordinate along 'sample' (see flat_analogs)")
@@ -236,9 +363,30 @@ def frame_analogs(flat: xr.DataArray, *, rate: float | None = None) -> xr.DataAr
 
 
 def lowpass_kernel(cutoff: float, rate: float, taps: int) -> np.ndarray:
-    """A linear-phase low-pass FIR: a Blackman-windowed sinc of ``taps`` (odd) coefficients with
-    its -6 dB point at ``cutoff`` Hz for data sampled at ``rate`` Hz, unit gain at 0 Hz.
-    Blackman: about 74 dB stop-band attenuation, transition width about 5.5 · rate / taps."""
+    """A linear-phase low-pass FIR filter: a Blackman-windowed sinc.
+
+    Its -6 dB point is at ``cutoff`` Hz and its gain at 0 Hz is 1.  Blackman: about 74 dB of
+    stop-band attenuation, a transition about 5.5 · rate / taps wide.
+
+    Parameters
+    ----------
+    cutoff
+        Hz, between 0 and ``rate / 2``.
+    rate
+        The sampling rate of the data, Hz.
+    taps
+        The number of coefficients, odd.
+
+    Returns
+    -------
+    numpy.ndarray
+        The ``taps`` coefficients, summing to 1.
+
+    Raises
+    ------
+    ValueError
+        When ``taps`` is even or below 1, or ``cutoff`` is outside (0, rate / 2).
+    """
     if taps < 1 or taps % 2 == 0:
         raise ValueError(f"taps must be odd and positive, not {taps}")
     if not 0 < cutoff < rate / 2:
@@ -249,12 +397,27 @@ def lowpass_kernel(cutoff: float, rate: float, taps: int) -> np.ndarray:
 
 
 def lowpass(values: np.ndarray, kernel: np.ndarray, *, axis: int = 0) -> np.ndarray:
-    """Zero-phase filtering of ``values`` along ``axis`` with a symmetric FIR ``kernel`` (FFT
-    convolution, vectorised over the other axes).  The ends are extended by odd reflection
-    (as scipy's ``filtfilt`` pads), so a constant or a ramp longer than half the kernel passes
-    unchanged; within half a kernel of either end other signals are only approximately
-    filtered.  An output sample whose window holds a NaN is NaN; other samples are unaffected
-    by it."""
+    """Zero-phase filtering of ``values`` along ``axis`` with a symmetric FIR ``kernel``.
+
+    FFT convolution, vectorised over the other axes.  The ends are extended by odd reflection (as
+    scipy's ``filtfilt`` pads), so a constant or a ramp longer than half the kernel passes
+    unchanged; within half a kernel of either end other signals are only approximately filtered.
+    An output sample whose window holds a NaN is NaN; other samples are unaffected by it.
+
+    Parameters
+    ----------
+    values
+        The signal(s).
+    kernel
+        A symmetric FIR kernel of odd length (:func:`lowpass_kernel`).
+    axis
+        The time axis of ``values``.
+
+    Returns
+    -------
+    numpy.ndarray
+        float64, of the shape of ``values``.
+    """
     x = np.moveaxis(np.asarray(values, dtype=np.float64), axis, 0)
     n, half = x.shape[0], kernel.size // 2
     if n == 0 or half == 0:
@@ -308,19 +471,42 @@ def analogs_at_point_rate(
     taps: int | None = None,
     variable: str = "analogs",
 ) -> xr.DataArray:
-    """The analog data at the point rate: (frame, subsample, channel) → (frame, channel).
+    """The analog data at the point rate: (frame, subsample, channel) to (frame, channel).
 
-    ``how`` reduces each frame's subsamples: ``"mean"`` (default; NaN samples skipped; the
-    value is centred ``(n - 1) / 2`` subsamples after the frame's time), ``"first"`` (the sample
-    taken at the frame's time: plain decimation), ``"last"``, ``"median"``, ``"min"``,
-    ``"max"``, ``"sum"``, ``"std"``, ``"var"``, ``"prod"``, or a function ``f(array, axis=...)``
-    such as ``numpy.nanmax``.
+    With ``antialias=True`` the analog series is first low-pass filtered (:func:`lowpass`, zero
+    phase) so that nothing above the point rate's Nyquist frequency folds back when decimating.
+    With one subsample per frame there is nothing to decimate and no filter is applied.
 
-    ``antialias=True`` first low-pass filters the analog series (:func:`lowpass`, zero phase)
-    so that nothing above the point rate's Nyquist frequency folds back when decimating:
-    ``cutoff`` defaults to 0.4 × POINT:RATE, ``taps`` to the odd number giving a transition
-    band of 0.2 × POINT:RATE (so the stop band starts at half the point rate).  With one
-    subsample per frame there is nothing to decimate and no filter is applied.
+    Parameters
+    ----------
+    ds
+        The Dataset.
+    how
+        How each frame's subsamples become one value: ``"mean"`` (NaN samples skipped; the value
+        is centred ``(n - 1) / 2`` subsamples after the frame's time), ``"first"`` (the sample
+        taken at the frame's time: plain decimation), ``"last"``, ``"median"``, ``"min"``,
+        ``"max"``, ``"sum"``, ``"std"``, ``"var"``, ``"prod"``, or a function
+        ``f(array, axis=...)`` such as ``numpy.nanmax``.
+    antialias
+        Low-pass filter first.
+    cutoff
+        The filter's -6 dB point in Hz; 0.4 × POINT:RATE by default.
+    taps
+        The filter's length (odd); by default the one giving a transition band of
+        0.2 × POINT:RATE, so that the stop band starts at half the point rate.
+    variable
+        The variable with a ``subsample`` dimension.
+
+    Returns
+    -------
+    xarray.DataArray
+        The variable without its ``subsample`` dimension.
+
+    Raises
+    ------
+    ValueError
+        When the variable has no ``subsample`` dimension, ``how`` is not a reducer, or the filter's
+        ``cutoff`` / ``taps`` are invalid (see :func:`lowpass_kernel`).
     """
     da = ds[variable]
     if "subsample" not in da.dims:
@@ -345,11 +531,29 @@ def analogs_at_point_rate(
 def points_at_analog_rate(ds: xr.Dataset, *, variable: str = "points", flat: bool = True) -> xr.DataArray:
     """Points linearly interpolated onto the analog sample times.
 
-    ``flat=True`` (default) gives (sample, point, axis) with the coordinates of
-    :func:`flat_analogs`, so the result lines up with the flat analog series sample for
-    sample; ``flat=False`` gives (frame, subsample, point, axis).  Subsample 0 is the frame
-    itself; a sample between two frames is NaN when either frame is (gaps stay gaps), and the
-    samples after the last frame are NaN (no extrapolation)."""
+    Subsample 0 is the frame itself; a sample between two frames is NaN when either frame is
+    (gaps stay gaps), and the samples after the last frame are NaN (no extrapolation).
+
+    Parameters
+    ----------
+    ds
+        The Dataset.
+    variable
+        The variable along ``frame`` to interpolate.
+    flat
+        True: (sample, point, axis) with the coordinates of :func:`flat_analogs`, lining up with
+        the flat analog series sample for sample; False: (frame, subsample, point, axis).
+
+    Returns
+    -------
+    xarray.DataArray
+        The interpolated variable (float32 for float32 points).
+
+    Raises
+    ------
+    ValueError
+        When the rates are unknown (see :func:`point_rate`).
+    """
     da = ds[variable]
     n_frames, n_sub = ds.sizes.get("frame", 0), ds.sizes.get("subsample", 1)
     rest = [d for d in da.dims if d != "frame"]

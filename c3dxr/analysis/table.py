@@ -42,7 +42,33 @@ TIME_COORD = {"units": "s", "long_name": "time of the frame on the EVENT:TIMES c
 
 
 def to_dataframe(ds: xr.Dataset, variable: str = "points", *, form: str = "wide") -> pd.DataFrame:
-    """One variable of ``ds`` as a DataFrame indexed by time (see the module docstring)."""
+    """One variable of ``ds`` as a DataFrame indexed by time (the forms: see the module docstring).
+
+    Parameters
+    ----------
+    ds
+        The Dataset.
+    variable
+        A variable along ``frame``: ``"points"``, ``"residuals"``, ``"camera_masks"``,
+        ``"analogs"``, or any other.
+    form
+        ``"wide"`` (a row per frame or analog sample, a column per label) or ``"long"`` (a row per
+        value).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Indexed by ``time`` (s); ``DataFrame.attrs`` carries what :func:`from_dataframe` needs to
+        rebuild the variable exactly.
+
+    Raises
+    ------
+    ValueError
+        When ``form`` is neither, the variable has no ``frame`` dimension, or the point rate is
+        unknown.
+    KeyError
+        When ``ds`` has no ``variable``.
+    """
     if form not in ("wide", "long"):
         raise ValueError(f"form must be 'wide' or 'long', not {form!r}")
     da = ds[variable]
@@ -124,10 +150,35 @@ def from_dataframe(
 ) -> xr.Dataset:
     """A Dataset holding the variable of a :func:`to_dataframe` table (either form).
 
-    ``variable`` and the rates default to the table's attrs; without them the variable is told
-    by the column names (``point`` × ``axis``: points, ``channel``: analogs), POINT:RATE by the
-    time step, ANALOG:RATE as POINT:RATE × subsamples.  Frames missing between the first and
-    the last row are NaN (0 for an integer variable)."""
+    Without the table's attrs the variable is told by the column names (``point`` × ``axis``:
+    points, ``channel``: analogs), POINT:RATE by the time step, ANALOG:RATE as POINT:RATE ×
+    subsamples.  Frames missing between the first and the last row are NaN (0 for an integer
+    variable).
+
+    Parameters
+    ----------
+    df
+        A table of :func:`to_dataframe`, possibly read back from a file.
+    variable
+        The variable's name; by default the table's ``attrs["variable"]`` or the one its columns
+        tell.
+    rate
+        POINT:RATE in Hz; by default the table's attrs or its time step.
+    analog_rate
+        ANALOG:RATE in Hz, for a table of analog samples; by default the table's attrs or
+        POINT:RATE × subsamples.
+
+    Returns
+    -------
+    xarray.Dataset
+        The variable with its ``frame`` (and ``subsample``) index, ``time`` and the coordinates the
+        table carried.
+
+    Raises
+    ------
+    ValueError
+        When a rate is needed and cannot be told (pass ``rate=`` or ``analog_rate=``).
+    """
     attrs = df.attrs
     long = "value" in df.columns and not isinstance(df.columns, pd.MultiIndex)
     if not long:

@@ -1,0 +1,48 @@
+"""Surfaces: the ``ds.c3d`` methods show their real options (no ``**kwargs``), the same ones
+as the functions they call, so that Jupyter and the API page list them and they cannot drift."""
+
+from __future__ import annotations
+
+import inspect
+
+import pytest
+
+from c3dxr.accessor import C3DAccessor
+from c3dxr.analysis import event, forceplate, gap, resample, table
+from c3dxr.api import to_c3d
+
+METHODS = {
+    "to_c3d": to_c3d,
+    "analogs_at_point_rate": resample.analogs_at_point_rate,
+    "points_at_analog_rate": resample.points_at_analog_rate,
+    "flat_analogs": resample.flat_analogs,
+    "to_dataframe": table.to_dataframe,
+    "events": event.events,
+    "between": event.between,
+    "around": event.around,
+    "gait_cycles": event.gait_cycles,
+    "normalize": event.normalize,
+    "cycles": event.cycles,
+    "gaps": gap.gaps,
+    "valid_fraction": gap.valid_fraction,
+    "platforms": forceplate.forces,
+}
+
+
+def _options(function: object, skip: int) -> list[tuple[str, object, object]]:
+    parameters = list(inspect.signature(function).parameters.values())[skip:]  # type: ignore[arg-type]
+    return [(p.name, p.kind, p.default) for p in parameters]
+
+
+@pytest.mark.parametrize("name", sorted(METHODS))
+def test_method_has_the_options_of_its_function(name: str) -> None:
+    method = getattr(C3DAccessor, name)
+    assert _options(method, 1) == _options(METHODS[name], 1)  # less self, less the Dataset
+
+
+def test_no_public_method_takes_arbitrary_keywords() -> None:
+    for name, method in inspect.getmembers(C3DAccessor, inspect.isfunction):
+        if not name.startswith("_"):
+            kinds = {p.kind for p in inspect.signature(method).parameters.values()}
+            assert inspect.Parameter.VAR_KEYWORD not in kinds, name
+            assert "Parameters" in (method.__doc__ or "") or "Returns" in (method.__doc__ or ""), name
