@@ -4,14 +4,22 @@ The public surface is this package's top level (:func:`open_dataset`, :func:`to_
 :func:`open_trials`, the errors), the ``ds.c3d`` accessor, the xarray backend and the
 command line; the analysis modules are :mod:`c3dxr.analysis`.  Everything but the errors
 and the accessor is imported on first use (PEP 562), so that ``import c3dxr.backend``, which
-xarray does for every installed engine, stays light.  The layers are described in
+xarray does for every installed engine, stays light.  The analysis modules' import paths from
+before they moved into :mod:`c3dxr.analysis` (``c3dxr.resample``, ``c3dxr.table``,
+``c3dxr.event``, ``c3dxr.gap``, and ``c3dxr.platform`` for :mod:`c3dxr.analysis.forceplate`)
+still import them, through :class:`_ModuleAliases`.  The layers are described in
 ``docs/internals.md``.
 """
 
 from __future__ import annotations
 
 import importlib
+import importlib.abc
+import importlib.machinery
+import importlib.util
+import sys
 from importlib.metadata import PackageNotFoundError, version
+from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 from . import accessor as _accessor  # noqa: F401  (registers ds.c3d)
@@ -46,6 +54,36 @@ _LAZY = {
     "open_mot": ("c3dxr.opensim.sto", "open_sto"),
     "open_sto": ("c3dxr.opensim.sto", "open_sto"),
 }
+
+
+# old module path -> where the module is now (no file at the old path: c3dxr/platform.py shadowed
+# the standard library's platform module for code run from inside the package folder)
+_MOVED = {
+    "c3dxr.event": "c3dxr.analysis.event",
+    "c3dxr.forceplate": "c3dxr.analysis.forceplate",
+    "c3dxr.platform": "c3dxr.analysis.forceplate",
+    "c3dxr.gap": "c3dxr.analysis.gap",
+    "c3dxr.resample": "c3dxr.analysis.resample",
+    "c3dxr.table": "c3dxr.analysis.table",
+}
+
+
+class _ModuleAliases(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    """``import c3dxr.resample`` (and the others of ``_MOVED``) gives the module at its new path:
+    the same module object, under both names in ``sys.modules``."""
+
+    def find_spec(self, fullname: str, path: Any = None, target: Any = None) -> importlib.machinery.ModuleSpec | None:
+        return importlib.util.spec_from_loader(fullname, self) if fullname in _MOVED else None
+
+    def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType:
+        return importlib.import_module(_MOVED[spec.name])
+
+    def exec_module(self, module: ModuleType) -> None:
+        """Nothing to run: the module was executed under its new name."""
+
+
+if not any(isinstance(finder, _ModuleAliases) for finder in sys.meta_path):
+    sys.meta_path.append(_ModuleAliases())
 
 
 def __getattr__(name: str) -> Any:

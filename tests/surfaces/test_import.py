@@ -62,3 +62,22 @@ def test_an_unknown_name_is_an_attribute_error() -> None:
 
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         c3dxr.nope  # noqa: B018
+
+
+def test_the_analysis_modules_old_paths_still_import() -> None:
+    """c3dxr.resample, table, event, gap and platform moved into c3dxr.analysis (platform as
+    forceplate); code that imports them by the old paths gets the same module objects."""
+    loaded = _new_modules(
+        "import c3dxr.platform, c3dxr.analysis.forceplate as f\n"
+        "from c3dxr.resample import analogs_at_point_rate\n"
+        "import c3dxr.table, c3dxr.event, c3dxr.gap, c3dxr.analysis\n"
+        "assert c3dxr.platform is f and c3dxr.analysis.resample.analogs_at_point_rate is analogs_at_point_rate\n"
+        "assert c3dxr.table is c3dxr.analysis.table and c3dxr.gap is c3dxr.analysis.gap"
+    )
+    assert "c3dxr.platform" in loaded and "c3dxr.analysis.forceplate" in loaded
+
+
+def test_no_module_in_the_package_folder_shadows_the_standard_library() -> None:
+    """Run from inside c3dxr/ (the folder comes first on sys.path), numpy and platform import."""
+    code = "import numpy, platform, sysconfig; assert platform.__file__.startswith(sysconfig.get_paths()['stdlib'])"
+    subprocess.run([sys.executable, "-c", code], cwd=ROOT / "c3dxr", check=True)
