@@ -1,4 +1,7 @@
-"""``python -m c3dxr``: the command line (see :mod:`c3dxr.cli`)."""
+"""``python -m c3dxr``: the command line (see :mod:`c3dxr.cli`).
+
+Surface layer; imports :mod:`c3dxr.cli`.
+"""
 
 import sys
 

@@ -1,4 +1,7 @@
-"""The ``ds.c3d`` accessor: C3D operations on any Dataset of the shape of docs/data-model.md."""
+"""The ``ds.c3d`` accessor: C3D operations on any Dataset of the shape of docs/data-model.md.
+
+Surface layer; imports numpy, xarray, :mod:`c3dxr._model.layout` and :mod:`c3dxr.error` at import time (it is loaded with the backend), the analysis modules and :mod:`c3dxr.api` inside its methods.
+"""
 
 from __future__ import annotations
 

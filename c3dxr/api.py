@@ -1,4 +1,7 @@
-"""The public functions: open_dataset, to_c3d and to_netcdf."""
+"""The public functions: open_dataset, to_c3d and to_netcdf.
+
+Surface layer; imports the model and record layers and :mod:`c3dxr.error`.
+"""
 
 from __future__ import annotations
 

@@ -3,6 +3,9 @@
 xarray instantiates every installed engine when it guesses one, so this module imports
 nothing heavy at import time (the record layer's source module, standard library only, is
 imported inside the functions) and the entrypoint has a no-argument constructor.
+
+Surface layer; imports xarray's backend API and :mod:`c3dxr.error` at import time, the record
+layer's source module and :mod:`c3dxr.api` inside its methods.
 """
 
 from __future__ import annotations

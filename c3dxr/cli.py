@@ -3,6 +3,8 @@
 Data goes to stdout, messages to stderr.  A user's mistake (a missing file, a malformed C3D
 file, an existing output without ``--overwrite``, an unknown format) ends with a one-line
 ``c3dxr: error: …`` on stderr and exit status 1 (2 for a wrong command line), no traceback.
+
+Surface layer; imports any layer below it.
 """
 
 from __future__ import annotations

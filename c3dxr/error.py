@@ -1,4 +1,7 @@
-"""Exceptions, warnings and the ``errors=`` policy shared by every layer."""
+"""Exceptions, warnings and the ``errors=`` policy shared by every layer.
+
+Shared by every layer; imports the standard library only.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""Many trials as one Dataset along a ``trial`` dimension, labels aligned by name."""
+"""Many trials as one Dataset along a ``trial`` dimension, labels aligned by name.
+
+Surface layer; imports numpy, xarray, :mod:`c3dxr.api`, and dask when asked to.
+"""
 
 from __future__ import annotations
 

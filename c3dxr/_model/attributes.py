@@ -1,5 +1,8 @@
 """The attribute forms shared by decoding and encoding: how a parameter value looks in
-``ds.attrs`` and how index labels are made unique."""
+``ds.attrs`` and how index labels are made unique.
+
+Model layer; imports numpy, the record layer's :mod:`~c3dxr._records.parameter` and :mod:`c3dxr.error`.
+"""
 
 from __future__ import annotations
 

@@ -6,6 +6,8 @@ descriptions, analog scaling, frame range, events): storing them twice would giv
 of truth.  The attribute ``c3d_parameters`` (JSON) records every group and parameter in file
 order with its type, dimensions, lock flag and description, and which attribute or coordinate
 holds its value, so that the encoder can rebuild the section.
+
+Model layer; imports numpy, pandas, xarray, the record layer and the other model modules.
 """
 
 from __future__ import annotations

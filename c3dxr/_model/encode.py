@@ -6,6 +6,8 @@ attribute-held parameters from ``ds.attrs`` (a deleted attribute drops its param
 descriptions, units, analog scaling, frame counts, data start, TRIAL fields, events) computed
 from the Dataset's variables and coordinates, so that a sliced, edited or new Dataset writes a
 consistent file.  A Dataset without any C3D attribute gets the groups the format requires.
+
+Model layer; imports numpy, xarray, the record layer and the other model modules.
 """
 
 from __future__ import annotations

@@ -5,6 +5,8 @@ is thread-safe and picklable (as a path, URL or bytes, never an open map or conn
 dask workers read their own chunks.  A read decodes blocks of frames straight into the output, so the temporary
 memory stays bounded whatever the selection; the blocks of a large read decode side by side on
 a few threads (the compiled codec releases the GIL).
+
+Model layer; imports numpy, xarray's backend API, the record layer and :mod:`c3dxr.error`.
 """
 
 from __future__ import annotations

@@ -8,6 +8,8 @@ The numpy code here defines every conversion.  The compiled frame codec (``_fram
 computes the same values bit for bit in fewer passes; each function hands its arrays to the
 codec when it is built and takes them (stored words of up to 3 dimensions, C-contiguous
 outputs), and otherwise runs its numpy code.
+
+Record layer; imports numpy, :mod:`.processor` and the compiled ``_framecodec``.
 """
 
 from __future__ import annotations

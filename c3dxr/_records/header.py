@@ -3,6 +3,8 @@
 The header is one 512-byte block of 16-bit words (docs/format.md §3).  Its layout is one numpy
 structured dtype per processor type, so decoding and encoding are the same table read in two
 directions.  Reserved words are kept as raw bytes so that a rewrite preserves them.
+
+Record layer; imports numpy, :mod:`.processor` and :mod:`c3dxr.error`.
 """
 
 from __future__ import annotations

@@ -5,6 +5,8 @@ next record comes from its offset field, read unsigned; parsing stops on a zero 
 name length, or the end of the bytes it may use.  Values are numpy arrays in the parameter's
 own shape (Fortran order), char arrays as ``bytes`` strings with the first dimension as the
 string length.  Nothing here knows about xarray.
+
+Record layer; imports numpy, :mod:`.processor`, :mod:`.header` and :mod:`c3dxr.error`.
 """
 
 from __future__ import annotations

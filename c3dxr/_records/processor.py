@@ -5,6 +5,8 @@ A C3D file declares one of three processor types in byte 3 of its parameter sect
 follows it.  :class:`Processor` bundles what depends on it: the numpy dtypes of the stored
 words and a float codec.  For Intel and MIPS the codec is a plain IEEE cast; for DEC it is the
 exact VAX F_floating conversion in both directions (docs/format.md §4.1).
+
+Record layer; imports numpy only.
 """
 
 from __future__ import annotations

@@ -3,6 +3,8 @@
 The compiled codec releases the GIL in its loops, so the blocks of one large read or write run
 on a few threads.  The pool is made on first use in each process: a forked child gets a pool of
 its own, as the parent's threads do not exist there.
+
+Record layer; imports the standard library only.
 """
 
 from __future__ import annotations

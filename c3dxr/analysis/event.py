@@ -16,6 +16,8 @@ match whatever their case, spaces, ``_`` or ``-`` (:func:`spelling`: "foot strik
 Rounding: a time exactly between two frames goes to the later one (half up, BTK's
 ``floor(t · rate + 1.5)`` and Nexus's frame of an event), and times are taken as stored: an
 EVENT:TIMES float32 a hair below the half rounds down.
+
+Analysis layer; imports numpy, pandas, xarray, :mod:`.resample` and :mod:`c3dxr.error`.
 """
 
 from __future__ import annotations

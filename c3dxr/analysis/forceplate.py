@@ -52,6 +52,8 @@ Conventions.
   FORCE_PLATFORM:FPCOPPOLY (12 coefficients per plate) get its COP correction when
   ``cop_correction`` is true, as ezc3d applies it: Kistler's polynomial is in millimetres, so
   the COP is converted from POINT:UNITS (mm, cm or m; taken as mm otherwise) and back.
+
+Analysis layer; imports numpy, xarray and :mod:`c3dxr.error`.
 """
 
 from __future__ import annotations

@@ -2,6 +2,8 @@
 
 A point is missing in a frame when any of its coordinates is NaN (c3dxr reads an invalid
 point, residual word < 0, as NaN on all three axes).
+
+Analysis layer; imports numpy, pandas and xarray.
 """
 
 from __future__ import annotations

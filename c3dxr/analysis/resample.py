@@ -16,6 +16,8 @@ analysis needs:
 Sample numbers follow the frame numbers: frame ``f``, subsample ``s`` is sample
 ``(f - 1) · n + s + 1`` with ``n`` subsamples per frame, and its time is
 ``time + s / ANALOG:RATE`` on the clock of the ``time`` coordinate (and of EVENT:TIMES).
+
+Analysis layer; imports numpy and xarray.
 """
 
 from __future__ import annotations

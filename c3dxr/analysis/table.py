@@ -15,6 +15,8 @@ column dimensions (units, descriptions, …), which ride in ``DataFrame.attrs`` 
 POINT:RATE, ANALOG:RATE and the variable's attributes.  A table that lost those attrs (written
 to CSV, say) still comes back: frames from ``round(time × POINT:RATE) + 1`` (docs/format.md §7.5),
 the rate from the time step when not given.
+
+Analysis layer; imports numpy, pandas, xarray and :mod:`.resample`.
 """
 
 from __future__ import annotations

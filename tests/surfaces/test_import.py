@@ -81,3 +81,73 @@ def test_no_module_in_the_package_folder_shadows_the_standard_library() -> None:
     """Run from inside c3dxr/ (the folder comes first on sys.path), numpy and platform import."""
     code = "import numpy, platform, sysconfig; assert platform.__file__.startswith(sysconfig.get_paths()['stdlib'])"
     subprocess.run([sys.executable, "-c", code], cwd=ROOT / "c3dxr", check=True)
+
+
+# -- the import rules of docs/internals.md §3, read from the source (every import statement,
+# also those inside functions) --------------------------------------------------------------
+
+PACKAGE = ROOT / "c3dxr"
+FORBIDDEN = {  # layer folder -> module prefixes its modules must not import
+    "_records": (
+        "xarray",
+        "pandas",
+        "dask",
+        "c3dxr._model",
+        "c3dxr.analysis",
+        "c3dxr.api",
+        "c3dxr.backend",
+        "c3dxr.accessor",
+        "c3dxr.trial",
+        "c3dxr.cli",
+    ),
+    "_model": ("c3dxr.analysis", "c3dxr.api", "c3dxr.backend", "c3dxr.accessor", "c3dxr.trial", "c3dxr.cli"),
+    "analysis": (
+        "c3dxr._records",
+        "c3dxr._model",
+        "c3dxr.api",
+        "c3dxr.backend",
+        "c3dxr.accessor",
+        "c3dxr.trial",
+        "c3dxr.cli",
+    ),
+}
+
+
+def _imports(path: Path) -> list[str]:
+    """The absolute names of the modules a file imports."""
+    import ast
+
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    package = ".".join(parts[:-1])  # what a relative import of level 1 starts from
+    names = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names += [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = package.rsplit(".", node.level - 1)[0] if node.level > 1 else package
+            target = node.module or ""
+            if node.level:
+                target = f"{base}.{target}" if target else base
+            names += [target] if node.module else [f"{target}.{alias.name}" for alias in node.names]
+    return names
+
+
+@pytest.mark.parametrize("layer", sorted(FORBIDDEN))
+def test_layer_imports_point_down(layer: str) -> None:
+    files = sorted((PACKAGE / layer).glob("*.py"))
+    assert files
+    wrong = [
+        f"{path.relative_to(ROOT)} imports {name}"
+        for path in files
+        for name in _imports(path)
+        if name.startswith(FORBIDDEN[layer])
+    ]
+    assert not wrong
+
+
+@pytest.mark.parametrize("path", sorted(PACKAGE.rglob("*.py")), ids=lambda p: str(p.relative_to(ROOT)))
+def test_module_docstring_names_its_layer(path: Path) -> None:
+    import ast
+
+    doc = ast.get_docstring(ast.parse(path.read_text())) or ""
+    assert "layer" in doc.lower(), f"{path.relative_to(ROOT)}: the docstring says no layer"
