@@ -1,4 +1,4 @@
-"""The writer x reader matrix (issue 3, docs/internals.md §6), in h5netcdf's style: files c3dxr writes,
+"""The writer x reader matrix (docs/internals.md §6), in h5netcdf's style: files c3dxr writes,
 read by py-c3d and ezc3d; files py-c3d and ezc3d write, read by c3dxr.
 
 c3dxr writes, the peers read:
