@@ -34,15 +34,6 @@ FILES = {
 # temporary folder) and sets RESULT (a short string).
 CHECKS = {
     "ezc3d": {
-        "read": """
-            import ezc3d
-            got = []
-            for kind in ("intel", "dec", "mips", "more labels than points"):
-                try:
-                    c = ezc3d.c3d(PATH[kind]); got.append(f"{kind} ok ({c['data']['points'].shape[2]} frames)")
-                except Exception as e:
-                    got.append(f"{kind} refused ({type(e).__name__}: {str(e)[:60]})")
-            RESULT = "; ".join(got)""",
         "a read returns": """
             import ezc3d
             c = ezc3d.c3d(PATH["intel"])
@@ -72,17 +63,6 @@ CHECKS = {
         """,
     },
     "py-c3d": {
-        "read": """
-            import c3d
-            got = []
-            for kind in ("intel", "dec", "mips", "more labels than points"):
-                try:
-                    with open(PATH[kind], "rb") as f:
-                        n = sum(1 for _ in c3d.Reader(f).read_frames())
-                    got.append(f"{kind} ok ({n} frames)")
-                except Exception as e:
-                    got.append(f"{kind} refused ({type(e).__name__}: {str(e)[:60]})")
-            RESULT = "; ".join(got)""",
         "a read returns": """
             import c3d
             with open(PATH["intel"], "rb") as f:
@@ -106,15 +86,6 @@ CHECKS = {
         """,
     },
     "pyomeca": {
-        "read": """
-            from pyomeca import Markers
-            got = []
-            for kind in ("intel", "dec", "mips", "more labels than points"):
-                try:
-                    m = Markers.from_c3d(PATH[kind]); got.append(f"{kind} ok ({m.sizes['time']} frames)")
-                except Exception as e:
-                    got.append(f"{kind} refused ({type(e).__name__}: {str(e)[:60]})")
-            RESULT = "; ".join(got)""",
         "a read returns": """
             from pyomeca import Analogs, Markers
             m, a = Markers.from_c3d(PATH["intel"]), Analogs.from_c3d(PATH["intel"])
@@ -142,16 +113,6 @@ CHECKS = {
         """,
     },
     "kineticstoolkit": {
-        "read": """
-            import warnings, kineticstoolkit as ktk
-            warnings.simplefilter("ignore")
-            got = []
-            for kind in ("intel", "dec", "mips", "more labels than points"):
-                try:
-                    d = ktk.read_c3d(PATH[kind]); got.append(f"{kind} ok ({len(d['Points'].time)} frames)")
-                except Exception as e:
-                    got.append(f"{kind} refused ({type(e).__name__}: {str(e)[:60]})")
-            RESULT = "; ".join(got)""",
         "a read returns": """
             import warnings, kineticstoolkit as ktk
             warnings.simplefilter("ignore")
@@ -176,6 +137,28 @@ CHECKS = {
         """,
     },
 }
+
+# The read check, the same for every library: its import, and the frame count of a file it read.
+READ = """
+{imports}
+got = []
+for kind in ("intel", "dec", "mips", "more labels than points"):
+    try:
+        got.append(f"{{kind}} ok ({{{frames}}} frames)")
+    except Exception as e:
+        got.append(f"{{kind}} refused ({{type(e).__name__}}: {{str(e)[:60]}})")
+RESULT = "; ".join(got)
+"""
+READS = {
+    "ezc3d": ("import ezc3d", 'ezc3d.c3d(PATH[kind])["data"]["points"].shape[2]'),
+    "py-c3d": ("import c3d", 'sum(1 for _ in c3d.Reader(open(PATH[kind], "rb")).read_frames())'),
+    "pyomeca": ("from pyomeca import Markers", 'Markers.from_c3d(PATH[kind]).sizes["time"]'),
+    "kineticstoolkit": (
+        'import warnings, kineticstoolkit as ktk; warnings.simplefilter("ignore")',
+        'len(ktk.read_c3d(PATH[kind])["Points"].time)',
+    ),
+}
+
 
 PRELUDE = '''
 import json, sys, warnings
@@ -221,7 +204,8 @@ def main(argv: list[str]) -> int:
         if probe.returncode != 0:
             print(f"{library:<16} (not installed)")
             continue
-        for check, code in checks.items():
+        imports, frames = READS[library]
+        for check, code in {"read": READ.format(imports=imports, frames=frames), **checks}.items():
             with tempfile.TemporaryDirectory() as out:
                 print(f"{library:<16} {check:<24} {run(code, paths, out)}", flush=True)
     return 0

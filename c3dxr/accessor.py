@@ -338,7 +338,7 @@ class C3DAccessor:
         Returns
         -------
         xarray.Dataset
-            The Dataset restricted to those frames.
+            The Dataset from ``before`` seconds before the event to ``after`` seconds after it.
 
         Raises
         ------
@@ -399,10 +399,8 @@ class C3DAccessor:
 
         Raises
         ------
-        ValueError
-            When ``samples`` is below 2.
-        KeyError
-            When no event matches a label.
+        ValueError, KeyError
+            For fewer than 2 ``samples``, or a label no event has.
         """
         from .analysis.event import normalize
 

@@ -214,15 +214,13 @@ def around(
         A time in seconds, or an event label (the ``occurrence``-th such event of ``context``).
     before, after
         Seconds to keep on either side of the event.
-    context
-        The context of a labelled event; any when None.
-    occurrence
-        Which event labelled ``at``, 0 for the first.
+    context, occurrence
+        Which labelled event: as for :func:`between`.
 
     Returns
     -------
     xarray.Dataset
-        ``ds`` restricted to those frames.
+        ``ds`` from ``t - before`` to ``t + after``, ``t`` being the event's time.
 
     Raises
     ------

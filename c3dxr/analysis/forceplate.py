@@ -590,14 +590,10 @@ def lab_wrench(
 
     Parameters
     ----------
-    plate
-        The plate.
-    signals
-        (sample, signal): its channels, in the order of its type.
+    plate, signals, cop_correction, length
+        As for :func:`plate_wrench`.
     threshold
         The normal force below which the COP and free moment are NaN.
-    cop_correction, length
-        As for :func:`plate_wrench`.
 
     Returns
     -------

@@ -68,10 +68,8 @@ def gaps(ds: xr.Dataset, variable: str = "points", *, min_length: int = 1) -> pd
 
     Parameters
     ----------
-    ds
-        The Dataset.
-    variable
-        A variable of dimensions (frame, point, axis) or (frame, point).
+    ds, variable
+        As for :func:`missing`.
     min_length
         Runs shorter than this many frames are left out.
 
@@ -116,10 +114,8 @@ def valid_fraction(ds: xr.Dataset, variable: str = "points") -> xr.DataArray:
 
     Parameters
     ----------
-    ds
-        The Dataset.
-    variable
-        A variable of dimensions (frame, point, axis) or (frame, point).
+    ds, variable
+        As for :func:`missing`.
 
     Returns
     -------
