@@ -180,7 +180,7 @@ class C3DAccessor:
         taps: int | None = None,
         variable: str = "analogs",
     ) -> xr.DataArray:
-        """Analog data at the point rate, (frame, channel): :func:`c3dxr.resample.analogs_at_point_rate`.
+        """Analog data at the point rate, (frame, channel): :func:`c3dxr.analysis.resample.analogs_at_point_rate`.
 
         Parameters
         ----------
@@ -207,7 +207,7 @@ class C3DAccessor:
         return analogs_at_point_rate(self._ds, how, antialias=antialias, cutoff=cutoff, taps=taps, variable=variable)
 
     def points_at_analog_rate(self, *, variable: str = "points", flat: bool = True) -> xr.DataArray:
-        """Points interpolated onto the analog sample times: :func:`c3dxr.resample.points_at_analog_rate`.
+        """Points interpolated onto the analog sample times: :func:`c3dxr.analysis.resample.points_at_analog_rate`.
 
         Parameters
         ----------
@@ -226,9 +226,9 @@ class C3DAccessor:
         return points_at_analog_rate(self._ds, variable=variable, flat=flat)
 
     def flat_analogs(self, variable: str = "analogs") -> xr.DataArray:
-        """Analog data as one (sample, channel) series with ``sample_time``: :func:`c3dxr.resample.flat_analogs`.
+        """Analog data as one (sample, channel) series with ``sample_time``: :func:`c3dxr.analysis.resample.flat_analogs`.
 
-        Back with :func:`c3dxr.resample.frame_analogs`.
+        Back with :func:`c3dxr.analysis.resample.frame_analogs`.
 
         Parameters
         ----------
@@ -247,9 +247,9 @@ class C3DAccessor:
     # -- tables (c3dxr.table) -------------------------------------------------------------
 
     def to_dataframe(self, variable: str = "points", *, form: str = "wide") -> Any:
-        """A variable as a pandas DataFrame indexed by time: :func:`c3dxr.table.to_dataframe`.
+        """A variable as a pandas DataFrame indexed by time: :func:`c3dxr.analysis.table.to_dataframe`.
 
-        Back with :func:`c3dxr.table.from_dataframe`.
+        Back with :func:`c3dxr.analysis.table.from_dataframe`.
 
         Parameters
         ----------
@@ -275,7 +275,7 @@ class C3DAccessor:
     # -- events (c3dxr.event) -------------------------------------------------------------
 
     def events(self) -> Any:
-        """The events as a table sorted by time: :func:`c3dxr.event.events`.
+        """The events as a table sorted by time: :func:`c3dxr.analysis.event.events`.
 
         Returns
         -------
@@ -289,7 +289,7 @@ class C3DAccessor:
     def between(
         self, start: float | str, end: float | str, *, context: str | None = None, occurrence: int = 0
     ) -> xr.Dataset:
-        """The frames from one event to another, both included: :func:`c3dxr.event.between`.
+        """The frames from one event to another, both included: :func:`c3dxr.analysis.event.between`.
 
         Parameters
         ----------
@@ -324,7 +324,7 @@ class C3DAccessor:
         occurrence: int = 0,
     ) -> xr.Dataset:
         """The frames from ``before`` seconds before an event to ``after`` seconds after it:
-        :func:`c3dxr.event.around`.
+        :func:`c3dxr.analysis.event.around`.
 
         Parameters
         ----------
@@ -350,7 +350,7 @@ class C3DAccessor:
         return around(self._ds, at, before=before, after=after, context=context, occurrence=occurrence)
 
     def gait_cycles(self, *, context: str | None = None, strike: str = "Foot Strike", off: str = "Foot Off") -> Any:
-        """Foot strike to next foot strike of each side, as a DataFrame: :func:`c3dxr.event.gait_cycles`.
+        """Foot strike to next foot strike of each side, as a DataFrame: :func:`c3dxr.analysis.event.gait_cycles`.
 
         Parameters
         ----------
@@ -379,7 +379,7 @@ class C3DAccessor:
         analog: str = "mean",
     ) -> xr.Dataset:
         """The data from ``start`` to ``end`` on 0–100 %: points by linear interpolation, analog
-        data averaged over each step or interpolated: :func:`c3dxr.event.normalize`.
+        data averaged over each step or interpolated: :func:`c3dxr.analysis.event.normalize`.
 
         Parameters
         ----------
@@ -415,7 +415,7 @@ class C3DAccessor:
         off: str = "Foot Off",
         analog: str = "mean",
     ) -> xr.Dataset:
-        """Every gait cycle time-normalised and stacked along ``cycle``: :func:`c3dxr.event.cycles`.
+        """Every gait cycle time-normalised and stacked along ``cycle``: :func:`c3dxr.analysis.event.cycles`.
 
         Parameters
         ----------
@@ -446,7 +446,7 @@ class C3DAccessor:
     # -- gaps (c3dxr.gap) -----------------------------------------------------------------
 
     def gaps(self, variable: str = "points", *, min_length: int = 1) -> Any:
-        """The missing segments of each point as a DataFrame: :func:`c3dxr.gap.gaps`.
+        """The missing segments of each point as a DataFrame: :func:`c3dxr.analysis.gap.gaps`.
 
         Parameters
         ----------
@@ -466,7 +466,7 @@ class C3DAccessor:
         return gaps(self._ds, variable, min_length=min_length)
 
     def valid_fraction(self, variable: str = "points") -> xr.DataArray:
-        """The fraction of frames in which each point is present: :func:`c3dxr.gap.valid_fraction`.
+        """The fraction of frames in which each point is present: :func:`c3dxr.analysis.gap.valid_fraction`.
 
         Parameters
         ----------
@@ -494,7 +494,7 @@ class C3DAccessor:
         errors: ErrorPolicy = "warn",
     ) -> xr.Dataset:
         """Force, moment, centre of pressure and free moment of each force plate in the lab frame:
-        :func:`c3dxr.forceplate.forces`.
+        :func:`c3dxr.analysis.forceplate.forces`.
 
         Parameters
         ----------

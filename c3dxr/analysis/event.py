@@ -70,7 +70,7 @@ def time_to_frame(ds: xr.Dataset, times: Any) -> np.ndarray:
     """Frame numbers of times, in the file's frame numbering.
 
     ``floor(t × POINT:RATE + 0.5) + origin``, the origin being 1 in files that count frames from
-    1 (see :func:`c3dxr.resample.frame_origin`): the frame whose ``time`` is nearest ``t``.
+    1 (see :func:`c3dxr.analysis.resample.frame_origin`): the frame whose ``time`` is nearest ``t``.
 
     Parameters
     ----------
@@ -87,7 +87,7 @@ def time_to_frame(ds: xr.Dataset, times: Any) -> np.ndarray:
     Raises
     ------
     ValueError
-        When the Dataset says no point rate (see :func:`c3dxr.resample.point_rate`).
+        When the Dataset says no point rate (see :func:`c3dxr.analysis.resample.point_rate`).
     """
     t = np.asarray(times, dtype=np.float64)
     return (np.floor(t * point_rate(ds) + 0.5) + frame_origin(ds)).astype(np.int64)
