@@ -628,6 +628,6 @@ def records_from_dataset(
     Integer storage keeps the Dataset's POINT:SCALE and per-channel scales and offsets where
     its values fit them, and chooses new ones where they do not: that takes passes over the
     values for their ranges.  ``fit_scales=False`` keeps the Dataset's usable scales without
-    those passes; :func:`~c3dxr.file.encode_file` then raises
-    :class:`~c3dxr.file.ScaleMisfit` at a value they cannot store."""
+    those passes; :func:`~c3dxr._records.writer.encode_file` then raises
+    :class:`~c3dxr._records.writer.ScaleMisfit` at a value they cannot store."""
     return replace(_Encoder(ds, processor, storage, fit_scales).encode(), scales_fitted=fit_scales)

@@ -20,7 +20,7 @@ from tests.support.corpus import corpus_params, corpus_path, corpus_rows
 
 SAMPLE = "c3d.org/sample01/Eb015pi.c3d"
 # MANIFEST gives POINT:USED; where the header disagrees and the file size fits only the header's
-# count, the header's is used (file.py).  kyowadengyo: header word 2 = 11, POINT:USED = 12, and
+# count, the header's is used (c3dxr/_records/reader.py).  kyowadengyo: header word 2 = 11, POINT:USED = 12, and
 # 152 declared frames of 11 points fill the data section, while 12 points would need more bytes.
 POINT_COUNT_EXCEPTIONS = {"c3d.org/sample27/kyowadengyo.c3d": 11}
 

@@ -1,4 +1,4 @@
-"""The compiled frame codec (c3dxr/_records/_framecodec.c) gives, bit for bit, what data.py's numpy code
+"""The compiled frame codec (c3dxr/_records/_framecodec.c) gives, bit for bit, what frames.py's numpy code
 gives: on every corpus file's frames, and on generated words of every processor type and
 storage, with the values that take the edge branches (non-finite coordinates, residual words
 of -0.5, 32767.5, 65535, 2**31 and beyond, VAX reserved operands and tiny exponents, hostile
