@@ -22,7 +22,7 @@ def test_benchmark_smoke_run(tmp_path: Path) -> None:
         [sys.executable, str(SCRIPT), "--smoke", "--repeats", "1", "--out", str(out), "--work", str(work)],
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=600,  # a few seconds alone; minutes on a loaded machine (120 s timed out at load 9)
     )
     assert result.returncode == 0, result.stderr[-4000:]
     for heading in ("measure", "median", "ratio", "peak memory", "summary ratio"):
