@@ -144,7 +144,8 @@ READ = """
 got = []
 for kind in ("intel", "dec", "mips", "more labels than points"):
     try:
-        got.append(f"{{kind}} ok ({{{frames}}} frames)")
+        n = {frames}
+        got.append(f"{{kind}} ok ({{n}} frames)")
     except Exception as e:
         got.append(f"{{kind}} refused ({{type(e).__name__}}: {{str(e)[:60]}})")
 RESULT = "; ".join(got)
