@@ -14,8 +14,6 @@ import numpy as np
 from .._records.parameter import BYTE, CHAR, FLOAT, INT, TYPE_NAMES, Parameter
 from ..error import C3DError
 
-HEADER_ATTR = "c3d_header"
-
 # Vicon's lists of which points are model outputs: POINT:<list> -> (point_type, POINT:<units>)
 POINT_TYPES = {
     "ANGLES": ("angle", "ANGLE_UNITS"),

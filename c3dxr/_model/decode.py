@@ -25,7 +25,6 @@ from .._records.parameter import CHAR, Group, decode_text
 from .._records.reader import C3DFile
 from ..error import report
 from .attributes import (
-    HEADER_ATTR,
     POINT_TYPES,
     UNSIGNED_PARAMETERS,
     attribute_value,
@@ -33,7 +32,7 @@ from .attributes import (
     split_prefix,
     unique_labels,
 )
-from .layout import LAYOUT_ATTR, dump_layout
+from .layout import HEADER_ATTR, LAYOUT_ATTR, dump_layout
 from .lazy import FrameSource, lazy_variable
 
 

@@ -29,7 +29,6 @@ from .._records.rotation import encode_rotations
 from .._records.writer import FileRecords
 from ..error import C3DError, C3DWarning, user_stack_level
 from .attributes import (
-    HEADER_ATTR,
     POINT_TYPES,
     label_prefixes,
     numbers_value,
@@ -38,7 +37,7 @@ from .attributes import (
     strings_value,
     unique_labels,
 )
-from .layout import DEFAULT_SECTION, LAYOUT_ATTR, load_layout
+from .layout import DEFAULT_SECTION, HEADER_ATTR, LAYOUT_ATTR, load_layout
 
 SPLIT = 255  # entries per LABELS, LABELS2, … (docs/format.md §7.1)
 INT16_FIT = 32000  # |stored| aimed at when a scale is chosen (docs/format.md §6.2)

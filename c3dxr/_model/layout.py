@@ -15,7 +15,8 @@ parameter in file order, a parameter saying where the Dataset holds its value: a
 ``coordinate`` (the data-describing parameters, rebuilt from the variables on writing) or an
 ``attribute`` (``GROUP:NAME``, ``GROUP:NAME#2`` for a repeat).  Layouts written before the
 ``version`` key existed are version 1.  This module is the only one that writes or parses the
-JSON; it imports the standard library and :mod:`c3dxr.error` only, so the accessor can use it
+JSON; it imports the standard library and :mod:`c3dxr.error` only, so the accessor and the
+analysis modules can use it (and the name of the ``c3d_header`` attribute, ``HEADER_ATTR``)
 without importing the record layer.
 """
 
@@ -28,6 +29,7 @@ from typing import Any
 from ..error import C3DError
 
 LAYOUT_ATTR = "c3d_parameters"
+HEADER_ATTR = "c3d_header"  # the header words no parameter holds (JSON, written by the decoder)
 LAYOUT_VERSION = 1  # the layout this module writes; a layout without the key is version 1
 DEFAULT_SECTION = {"first_byte": 1, "second_byte": 0x50}  # a new file's bytes 0-1 (docs/format.md §9.1)
 

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from .._model.attributes import HEADER_ATTR
+from .._model.layout import HEADER_ATTR
 
 #: Fraction of a sample step within which a requested time counts as the sample's own time
 #: (event times are stored as float32, a few microseconds off the frame they mark).

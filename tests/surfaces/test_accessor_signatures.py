@@ -45,4 +45,10 @@ def test_no_public_method_takes_arbitrary_keywords() -> None:
         if not name.startswith("_"):
             kinds = {p.kind for p in inspect.signature(method).parameters.values()}
             assert inspect.Parameter.VAR_KEYWORD not in kinds, name
-            assert "Parameters" in (method.__doc__ or "") or "Returns" in (method.__doc__ or ""), name
+
+
+@pytest.mark.parametrize("name", sorted(METHODS))
+def test_method_docstring_has_numpy_sections(name: str) -> None:
+    doc = getattr(C3DAccessor, name).__doc__ or ""
+    assert "Returns\n" in doc or "Raises\n" in doc, name
+    assert "Parameters\n" in doc or not _options(getattr(C3DAccessor, name), 1), name

@@ -101,9 +101,12 @@ FORBIDDEN = {  # layer folder -> module prefixes its modules must not import
         "c3dxr.cli",
     ),
     "_model": ("c3dxr.analysis", "c3dxr.api", "c3dxr.backend", "c3dxr.accessor", "c3dxr.trial", "c3dxr.cli"),
-    "analysis": (
+    "analysis": (  # c3dxr._model.layout (the Dataset's JSON attributes, stdlib only) is allowed
         "c3dxr._records",
-        "c3dxr._model",
+        "c3dxr._model.attributes",
+        "c3dxr._model.decode",
+        "c3dxr._model.encode",
+        "c3dxr._model.lazy",
         "c3dxr.api",
         "c3dxr.backend",
         "c3dxr.accessor",
