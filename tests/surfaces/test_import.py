@@ -40,7 +40,8 @@ def test_backend_import_loads_only_the_light_modules() -> None:
 def test_engine_discovery_loads_only_the_light_modules() -> None:
     """What xr.open_dataset does before it picks an engine: load every backend's entry point."""
     loaded = _new_modules("import xarray.backends.plugins as p; assert 'c3d' in p.list_engines()")
-    assert {m for m in loaded if m.split(".")[0] == "c3dxr"} == LIGHT
+    engines = {"c3dxr.opensim", "c3dxr.opensim.backend"}  # the trc and sto engines, as light
+    assert {m for m in loaded if m.split(".")[0] == "c3dxr"} == LIGHT | engines
 
 
 @pytest.mark.parametrize(
