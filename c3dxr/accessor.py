@@ -30,20 +30,21 @@ class C3DAccessor:
 
     def to_c3d(
         self,
-        path: str | os.PathLike[str],
+        target: str | os.PathLike[str] | Any,
         *,
         processor: str | None = None,
         storage: str | None = None,
         overwrite: bool = False,
         fsync: bool = True,
+        storage_options: dict[str, Any] | None = None,
     ) -> None:
         """Write the Dataset as a C3D file: :func:`c3dxr.to_c3d`.
 
         Parameters
         ----------
-        path
-            The file to write.
-        processor, storage, overwrite, fsync
+        target
+            A local path, a binary file object, an fsspec ``OpenFile`` or a URL.
+        processor, storage, overwrite, fsync, storage_options
             As for :func:`c3dxr.to_c3d`.
 
         Raises
@@ -51,11 +52,19 @@ class C3DAccessor:
         C3DError
             When the Dataset cannot become C3D.
         FileExistsError
-            When ``path`` exists and ``overwrite`` is false.
+            When the target exists and ``overwrite`` is false.
         """
         from .api import to_c3d
 
-        to_c3d(self._ds, path, processor=processor, storage=storage, overwrite=overwrite, fsync=fsync)
+        to_c3d(
+            self._ds,
+            target,
+            processor=processor,
+            storage=storage,
+            overwrite=overwrite,
+            fsync=fsync,
+            storage_options=storage_options,
+        )
 
     def to_netcdf(self, path: str | os.PathLike[str], *, engine: str | None = None, format: str | None = None) -> None:
         """Write the Dataset as netCDF-4 through h5netcdf (a dependency of c3dxr); netCDF3
