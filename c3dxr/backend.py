@@ -3,6 +3,9 @@
 xarray instantiates every installed engine when it guesses one, so this module imports
 nothing heavy at import time (the record layer's source module, standard library only, is
 imported inside the functions) and the entrypoint has a no-argument constructor.
+
+Surface layer; imports xarray's backend API and :mod:`c3dxr.error` at import time, the record
+layer's source module and :mod:`c3dxr.api` inside its methods.
 """
 
 from __future__ import annotations
@@ -65,7 +68,11 @@ def _stream_looks_like_c3d(stream: Any) -> bool:
 
 
 class C3DBackendEntrypoint(BackendEntrypoint):
-    """xarray engine ``"c3d"`` for C3D motion-capture files."""
+    """The xarray engine ``"c3d"`` for C3D motion-capture files.
+
+    Registered as the ``xarray.backends`` entry point ``c3d``, so that ``xr.open_dataset(path)``
+    finds it by itself; its constructor takes no argument, as xarray requires.
+    """
 
     description = "Open C3D motion-capture files (points, analogs, parameters, events)"
     url = "https://github.com/c3dxr/c3dxr"

@@ -1,10 +1,9 @@
 """The optional dependencies: which extra of ``pip install "c3dxr[NAME]"`` brings each, and the
 error that names the extra when a feature needs a package that is not installed.
 
-A surface module (beside :mod:`c3dxr.api` and :mod:`c3dxr.cli`, used by :mod:`c3dxr.view` and
-:mod:`c3dxr.analysis.optional` too);
-imports only the standard library, and an optional package only when :func:`require` is asked
-for it.
+Shared by every layer, like :mod:`c3dxr.error` (the record layer's URL sources, the analysis
+modules, :mod:`c3dxr.view`, the surfaces); imports only the standard library, and an optional
+package only when :func:`require` is asked for it.
 """
 
 from __future__ import annotations

@@ -1,5 +1,8 @@
 """The attribute forms shared by decoding and encoding: how a parameter value looks in
-``ds.attrs`` and how index labels are made unique."""
+``ds.attrs`` and how index labels are made unique.
+
+Model layer; imports numpy, the record layer's :mod:`~c3dxr._records.parameter` and :mod:`c3dxr.error`.
+"""
 
 from __future__ import annotations
 
@@ -11,9 +14,6 @@ import numpy as np
 from .._records.parameter import BYTE, CHAR, FLOAT, INT, TYPE_NAMES, Parameter
 from ..error import C3DError
 
-LAYOUT_ATTR = "c3d_parameters"
-HEADER_ATTR = "c3d_header"
-
 # Vicon's lists of which points are model outputs: POINT:<list> -> (point_type, POINT:<units>)
 POINT_TYPES = {
     "ANGLES": ("angle", "ANGLE_UNITS"),
@@ -24,7 +24,7 @@ POINT_TYPES = {
     "REACTIONS": ("reaction", "REACTION_UNITS"),
 }
 
-# Parameters stored as unsigned 16-bit numbers (counts and pointers, guide §5.4).
+# Parameters stored as unsigned 16-bit numbers (counts and pointers, docs/format.md §5.4).
 UNSIGNED_PARAMETERS = {
     ("POINT", "USED"),
     ("POINT", "FRAMES"),

@@ -1,4 +1,4 @@
-"""Records to Dataset (design.md §1).
+"""Records to Dataset.
 
 Parameters become ``ds.attrs["GROUP:NAME"]`` values in the netCDF-safe normal form of
 :mod:`.attributes`, except those the Dataset's coordinates already say (counts, labels,
@@ -6,6 +6,8 @@ descriptions, analog scaling, frame range, events): storing them twice would giv
 of truth.  The attribute ``c3d_parameters`` (JSON) records every group and parameter in file
 order with its type, dimensions, lock flag and description, and which attribute or coordinate
 holds its value, so that the encoder can rebuild the section.
+
+Model layer; imports numpy, pandas, xarray, the record layer and the other model modules.
 """
 
 from __future__ import annotations
@@ -23,8 +25,6 @@ from .._records.parameter import CHAR, Group, decode_text
 from .._records.reader import C3DFile
 from ..error import report
 from .attributes import (
-    HEADER_ATTR,
-    LAYOUT_ATTR,
     POINT_TYPES,
     UNSIGNED_PARAMETERS,
     attribute_value,
@@ -32,6 +32,7 @@ from .attributes import (
     split_prefix,
     unique_labels,
 )
+from .layout import HEADER_ATTR, LAYOUT_ATTR, dump_layout
 from .lazy import FrameSource, lazy_variable
 from .rotation import rotation_variables
 
@@ -315,7 +316,7 @@ class _Builder:
                 entry["attribute"] = key
             records.append(entry)
         preamble = {"first_byte": section.first_byte, "second_byte": section.second_byte}
-        attrs[LAYOUT_ATTR] = json.dumps({"section": preamble, "records": records}, ensure_ascii=False)
+        attrs[LAYOUT_ATTR] = dump_layout(preamble, records)
         return attrs
 
     def _header_json(self) -> str:
@@ -337,6 +338,6 @@ class _Builder:
 
 
 def dataset_from_file(c3d: C3DFile) -> xr.Dataset:
-    """The Dataset of an open :class:`C3DFile` (design.md §1), its data variables lazy: they
+    """The Dataset of an open :class:`C3DFile`, its data variables lazy: they
     read the file (again) when indexed or loaded."""
     return _Builder(c3d).build()

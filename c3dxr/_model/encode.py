@@ -6,6 +6,8 @@ attribute-held parameters from ``ds.attrs`` (a deleted attribute drops its param
 descriptions, units, analog scaling, frame counts, data start, TRIAL fields, events) computed
 from the Dataset's variables and coordinates, so that a sliced, edited or new Dataset writes a
 consistent file.  A Dataset without any C3D attribute gets the groups the format requires.
+
+Model layer; imports numpy, xarray, the record layer and the other model modules.
 """
 
 from __future__ import annotations
@@ -27,8 +29,6 @@ from .._records.rotation import encode_rotations
 from .._records.writer import FileRecords
 from ..error import C3DError, C3DWarning, user_stack_level
 from .attributes import (
-    HEADER_ATTR,
-    LAYOUT_ATTR,
     POINT_TYPES,
     label_prefixes,
     numbers_value,
@@ -37,9 +37,10 @@ from .attributes import (
     strings_value,
     unique_labels,
 )
+from .layout import DEFAULT_SECTION, HEADER_ATTR, LAYOUT_ATTR, check_whole, load_layout
 
-SPLIT = 255  # entries per LABELS, LABELS2, … (guide §7.1)
-INT16_FIT = 32000  # |stored| aimed at when a scale is chosen (guide §6.2)
+SPLIT = 255  # entries per LABELS, LABELS2, … (docs/format.md §7.1)
+INT16_FIT = 32000  # |stored| aimed at when a scale is chosen (docs/format.md §6.2)
 STORAGES = ("float", "integer")
 
 
@@ -112,46 +113,8 @@ class _Section:
 
 
 def _layout(ds: xr.Dataset) -> dict[str, Any]:
-    raw = ds.attrs.get(LAYOUT_ATTR)
-    if raw is None:
-        return {"section": {"first_byte": 1, "second_byte": 0x50}, "records": []}
-    try:
-        layout = json.loads(raw)
-        section, records = layout["section"], layout["records"]
-        if not isinstance(records, list) or set(section) != {"first_byte", "second_byte"}:
-            raise TypeError("records must be a list, section hold first_byte and second_byte")
-        for byte in section.values():
-            _check_int(byte, 0, 255, "a section byte")
-        for entry in records:
-            _check_entry(entry)
-    except (TypeError, ValueError, KeyError, AttributeError) as exc:
-        raise C3DError(f"attribute {LAYOUT_ATTR} is not the JSON layout c3dxr writes: {exc!r}") from exc
-    return layout
-
-
-def _check_int(value: Any, low: int, high: int, what: str) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise ValueError(f"{what} must be a whole number from {low} to {high}, not {value!r}")
-
-
-def _check_entry(entry: dict[str, Any]) -> None:
-    """One record of the layout: its keys and their types (ValueError / KeyError / TypeError)."""
-    if not isinstance(entry.get("locked"), bool) or not isinstance(entry.get("description"), str):
-        raise ValueError(f"record {entry!r} needs a bool locked and a str description")
-    if "group" in entry:
-        _check_int(entry["id"], 1, 127, "a group id")
-        if not isinstance(entry["group"], str):
-            raise TypeError(f"group name {entry['group']!r} is not a str")
-        return
-    _check_int(entry["group_id"], -128, 127, "a group id")
-    if entry["type"] not in (CHAR, BYTE, INT, FLOAT):
-        raise ValueError(f"type {entry['type']!r} is not a C3D type code (-1, 1, 2, 4)")
-    if not isinstance(entry["parameter"], str) or not isinstance(entry["dims"], list) or len(entry["dims"]) > 7:
-        raise TypeError(f"record {entry!r} needs a str parameter and at most 7 dims")
-    for d in entry["dims"]:
-        _check_int(d, 0, 255, "a dimension")
-    if not isinstance(entry.get("attribute", ""), str) or not isinstance(entry.get("coordinate", ""), str):
-        raise TypeError(f"record {entry!r}: attribute and coordinate are names")
+    layout = load_layout(ds.attrs)
+    return {"section": dict(DEFAULT_SECTION), "records": []} if layout is None else layout
 
 
 HEADER_FIELDS = {  # c3d_header: the header words no parameter holds, and their ranges
@@ -172,7 +135,7 @@ def _header_fields(ds: xr.Dataset) -> dict[str, Any]:
             raise TypeError("not a JSON object")
         for name, value in fields.items():
             if name in HEADER_FIELDS:
-                _check_int(value, *HEADER_FIELDS[name], name)
+                check_whole(value, *HEADER_FIELDS[name], name)
             elif name == "reserved":
                 if len(bytes.fromhex(value)) != len(Header().reserved):
                     raise ValueError(f"reserved must be {len(Header().reserved)} bytes of hex")
@@ -668,7 +631,7 @@ class _Encoder:
         if n == 0 and self.section.get(group, "TIMES") is None:
             return  # no event to write, and a group without TIMES (if any) is kept as it is
         times = np.asarray(ds["event_time"].values, dtype=np.float64) if "event_time" in ds.coords else np.zeros(n)
-        minutes = np.floor(times / 60.0)  # [minutes, seconds] pairs (guide §7.5)
+        minutes = np.floor(times / 60.0)  # [minutes, seconds] pairs (docs/format.md §7.5)
         pairs = np.stack([minutes, times - 60.0 * minutes], axis=1).reshape(-1)
         self.put_value(group, "USED", n, INT)
         if self.wants(group, "TIMES", n > 0):
@@ -698,7 +661,7 @@ class _Encoder:
         return bool(np.isfinite(ratio) and ratio > 0 and abs(ratio - round(ratio)) > 1e-3 * ratio)
 
     def _analog_per_frame(self) -> int:
-        """Header word 10, equal to ANALOG:RATE / POINT:RATE as written (guide §9.2): the
+        """Header word 10, equal to ANALOG:RATE / POINT:RATE as written (docs/format.md §9.2): the
         subsamples, or 0 for a file without channels whose ANALOG:RATE is 0 or absent (such
         files store 0; readers take it for 1)."""
         stored = self.section.get("ANALOG", "RATE")
@@ -788,6 +751,6 @@ def records_from_dataset(
     Integer storage keeps the Dataset's POINT:SCALE and per-channel scales and offsets where
     its values fit them, and chooses new ones where they do not: that takes passes over the
     values for their ranges.  ``fit_scales=False`` keeps the Dataset's usable scales without
-    those passes; :func:`~c3dxr.file.encode_file` then raises
-    :class:`~c3dxr.file.ScaleMisfit` at a value they cannot store."""
+    those passes; :func:`~c3dxr._records.writer.encode_file` then raises
+    :class:`~c3dxr._records.writer.ScaleMisfit` at a value they cannot store."""
     return replace(_Encoder(ds, processor, storage, fit_scales).encode(), scales_fitted=fit_scales)

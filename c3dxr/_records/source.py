@@ -36,22 +36,16 @@ from pathlib import Path
 from typing import Any
 
 from ..error import C3DError
+from ..extras import require
 from . import threads
 
-REMOTE_EXTRA = "remote"  # the optional dependencies' extra: pip install "c3dxr[remote]"
 HEAD_BYTES = 64 << 10  # the least a remote read fetches: the header and most parameter sections at once
 CACHE_BYTES = 64 << 20  # remote bytes kept for the reads that follow (the other variables of a selection)
 
 
 def needs_fsspec() -> Any:
     """The fsspec module, or an ImportError that names the extra providing it."""
-    try:
-        import fsspec
-    except ImportError as exc:
-        raise ImportError(
-            f'reading or writing URLs and fsspec files needs fsspec: pip install "c3dxr[{REMOTE_EXTRA}]"'
-        ) from exc
-    return fsspec
+    return require("remote", "reading or writing URLs and fsspec files")
 
 
 def is_url(target: Any) -> bool:

@@ -1,4 +1,4 @@
-"""Model layer: the Dataset contract of design.md §1, the xarray backend and netCDF round trips."""
+"""Model layer: the Dataset contract of docs/data-model.md, the xarray backend and netCDF round trips."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import pytest
 import xarray as xr
 
 import c3dxr
-from c3dxr._model.attributes import LAYOUT_ATTR
+from c3dxr._model.layout import LAYOUT_ATTR
 from c3dxr._records.parameter import CHAR, Group
 from c3dxr._records.reader import C3DFile
 from c3dxr.backend import C3DBackendEntrypoint
@@ -20,7 +20,7 @@ from tests.support.corpus import corpus_params, corpus_path, corpus_rows
 
 SAMPLE = "c3d.org/sample01/Eb015pi.c3d"
 # MANIFEST gives POINT:USED; where the header disagrees and the file size fits only the header's
-# count, the header's is used (file.py).  kyowadengyo: header word 2 = 11, POINT:USED = 12, and
+# count, the header's is used (c3dxr/_records/reader.py).  kyowadengyo: header word 2 = 11, POINT:USED = 12, and
 # 152 declared frames of 11 points fill the data section, while 12 points would need more bytes.
 POINT_COUNT_EXCEPTIONS = {"c3d.org/sample27/kyowadengyo.c3d": 11}
 
@@ -40,7 +40,7 @@ def _sample_row() -> dict[str, str]:
 
 @pytest.mark.parametrize("row", corpus_params())
 def test_contract(row: dict[str, str]) -> None:
-    """Dims, variables, dtypes and coordinates as design.md §1 names them."""
+    """Dims, variables, dtypes and coordinates as docs/data-model.md names them."""
     ds = _open(row)
     rotations = {"rotations", "rotation_reliability"} if "ROTATION" in row["notes"] else set()
     assert set(ds.data_vars) == {"points", "residuals", "camera_masks", "analogs"} | rotations
