@@ -226,9 +226,80 @@ class C3DFile:
     # -- data description -----------------------------------------------------------------
 
     def _describe_data(self, parameter_block: int) -> DataDescription:
+        """What the data section holds: rates, counts, storage, frames and analog scaling, each
+        cross-checked between header and parameters (docs/format.md §8)."""
         h, name = self.header, self.name
+        point_rate = self._point_rate()
+        channels, subsamples, analog_rate = self._analog_sampling(point_rate)
+        points = self._point_count()
+        scale = self._point_scale()
+        declared = self._declared_frames()
+        data_offset = self._data_offset(parameter_block)
+        unsigned = [s.upper() for s in self.strings("ANALOG", "FORMAT")][:1] == ["UNSIGNED"]
 
-        # rates
+        def layout(is_float: bool, n_points: int) -> FrameLayout:
+            return FrameLayout(self.processor, is_float, n_points, subsamples, channels, unsigned)
+
+        available = max(self.size - data_offset, 0)
+        if scale == 0 or not np.isfinite(scale):
+            fits_int = layout(False, points).frame_bytes * declared <= available
+            is_float = not fits_int
+            report(
+                self.errors,
+                f"{name}: POINT:SCALE is {scale:g}; storage taken as {'float' if is_float else 'integer'} from the file size, scale 1",
+            )
+            scale = -1.0 if is_float else 1.0
+        is_float = scale < 0
+        if points != h.point_count:
+            chosen = points
+            if (
+                h.point_count
+                and layout(is_float, points).frame_bytes * declared
+                > available
+                >= layout(is_float, h.point_count).frame_bytes * declared
+            ):
+                chosen = h.point_count
+            report(
+                self.errors,
+                f"{name}: header says {h.point_count} points, POINT:USED {points}; using {chosen}, which the file size supports",
+            )
+            points = chosen
+        if channels and h.analog_count != channels * subsamples and channels * subsamples <= 0xFFFF:
+            report(
+                self.errors,
+                f"{name}: header word 3 says {h.analog_count} analog samples per frame, ANALOG:USED x samples per frame is {channels * subsamples}; using the parameters",
+            )
+
+        frame_layout = layout(is_float, points)
+        if frame_layout.frame_bytes > np.iinfo(np.int32).max:  # numpy's limit for one record
+            raise C3DError(
+                f"{name}: {points} points and {channels} channels x {subsamples} samples make frames of {frame_layout.frame_bytes} bytes, more than any file holds"
+            )
+        analog_scale, analog_offset, gen_scale = self._analog_scaling(channels, unsigned)
+        first_frame = self._first_frame()
+        if first_frame != h.first_frame and min(first_frame, 0xFFFF) != h.first_frame:
+            report(
+                self.errors,
+                f"{name}: TRIAL:ACTUAL_START_FIELD says the first frame is {first_frame}, header word 4 {h.first_frame}; using the TRIAL field",
+            )
+        frame_count = self._fit_frames(declared, frame_layout, data_offset)
+        return DataDescription(
+            layout=frame_layout,
+            scale=float(scale),
+            point_rate=float(point_rate),
+            analog_rate=float(analog_rate),
+            data_offset=data_offset,
+            frame_count=frame_count,
+            first_frame=first_frame,
+            analog_scale=analog_scale,
+            analog_offset=analog_offset,
+            gen_scale=gen_scale,
+        )
+
+    def _point_rate(self) -> float:
+        """POINT:RATE, or the header's frame rate where the parameter is missing or not positive
+        (0 when neither is usable)."""
+        h, name = self.header, self.name
         point_rate = self.real("POINT", "RATE")
         header_rate = h.frame_rate if np.isfinite(h.frame_rate) else 0.0
         if point_rate is None or not np.isfinite(point_rate) or point_rate <= 0:
@@ -238,16 +309,19 @@ class C3DFile:
                         self.errors,
                         f"{name}: POINT:RATE is missing or not positive; using the header's {h.frame_rate:g} Hz",
                     )
-                point_rate = h.frame_rate
-            else:
-                point_rate = 0.0
-        elif header_rate > 0 and np.float32(point_rate) != np.float32(h.frame_rate):
+                return h.frame_rate
+            return 0.0
+        if header_rate > 0 and np.float32(point_rate) != np.float32(h.frame_rate):
             report(
                 self.errors,
                 f"{name}: header frame rate {h.frame_rate:g} Hz differs from POINT:RATE {point_rate:g} Hz; using POINT:RATE",
             )
+        return point_rate
 
-        # analog channels and subsamples
+    def _analog_sampling(self, point_rate: float) -> tuple[int, int, float]:
+        """(channels, samples per frame, analog rate): ANALOG:USED and the rates, or header words
+        3 and 10 where the parameters are missing or do not make a whole number of samples."""
+        h, name = self.header, self.name
         channels = self._used("ANALOG")
         if channels is None:
             channels = h.analog_count // h.analog_per_frame if h.analog_per_frame else 0
@@ -281,17 +355,24 @@ class C3DFile:
                 self.errors,
                 f"{name}: header word 10 says {h.analog_per_frame} analog samples per frame, the rates say {subsamples}; using the rates",
             )
+        return channels, subsamples, analog_rate
 
-        # point count and storage
+    def _point_count(self) -> int:
+        """POINT:USED, or the header's count where the parameter is missing."""
         points = self._used("POINT")
         if points is None:
-            points = h.point_count
+            points = self.header.point_count
             if self.parameter("POINT", "USED") is None and self.parameters.group("POINT") is not None:
-                report(self.errors, f"{name}: POINT:USED is missing; {points} points from the header")
+                report(self.errors, f"{self.name}: POINT:USED is missing; {points} points from the header")
+        return points
+
+    def _point_scale(self) -> float:
+        """POINT:SCALE (its sign gives the storage), or the header's where the parameter is missing."""
+        h, name = self.header, self.name
         scale = self.real("POINT", "SCALE")
         if scale is None:
-            scale = h.scale
-        elif h.scale != 0 and (scale < 0) != (h.scale < 0):
+            return h.scale
+        if h.scale != 0 and (scale < 0) != (h.scale < 0):
             report(
                 self.errors,
                 f"{name}: header scale {h.scale:g} and POINT:SCALE {scale:g} disagree on the storage; using POINT:SCALE",
@@ -300,69 +381,7 @@ class C3DFile:
             report(
                 self.errors, f"{name}: header scale {h.scale:g} differs from POINT:SCALE {scale:g}; using POINT:SCALE"
             )
-
-        declared = self._declared_frames()
-        data_offset = self._data_offset(parameter_block)
-        unsigned = [s.upper() for s in self.strings("ANALOG", "FORMAT")][:1] == ["UNSIGNED"]
-
-        def layout(is_float: bool, n_points: int, n_sub: int) -> FrameLayout:
-            return FrameLayout(self.processor, is_float, n_points, n_sub, channels, unsigned)
-
-        available = max(self.size - data_offset, 0)
-        if scale == 0 or not np.isfinite(scale):
-            fits_int = layout(False, points, subsamples).frame_bytes * declared <= available
-            is_float = not fits_int
-            report(
-                self.errors,
-                f"{name}: POINT:SCALE is {scale:g}; storage taken as {'float' if is_float else 'integer'} from the file size, scale 1",
-            )
-            scale = -1.0 if is_float else 1.0
-        is_float = scale < 0
-        if points != h.point_count:
-            chosen = points
-            if (
-                h.point_count
-                and layout(is_float, points, subsamples).frame_bytes * declared
-                > available
-                >= layout(is_float, h.point_count, subsamples).frame_bytes * declared
-            ):
-                chosen = h.point_count
-            report(
-                self.errors,
-                f"{name}: header says {h.point_count} points, POINT:USED {points}; using {chosen}, which the file size supports",
-            )
-            points = chosen
-        if channels and h.analog_count != channels * subsamples and channels * subsamples <= 0xFFFF:
-            report(
-                self.errors,
-                f"{name}: header word 3 says {h.analog_count} analog samples per frame, ANALOG:USED x samples per frame is {channels * subsamples}; using the parameters",
-            )
-
-        frame_layout = layout(is_float, points, subsamples)
-        if frame_layout.frame_bytes > np.iinfo(np.int32).max:  # numpy's limit for one record
-            raise C3DError(
-                f"{name}: {points} points and {channels} channels x {subsamples} samples make frames of {frame_layout.frame_bytes} bytes, more than any file holds"
-            )
-        analog_scale, analog_offset, gen_scale = self._analog_scaling(channels, unsigned)
-        first_frame = self._first_frame()
-        if first_frame != h.first_frame and min(first_frame, 0xFFFF) != h.first_frame:
-            report(
-                self.errors,
-                f"{name}: TRIAL:ACTUAL_START_FIELD says the first frame is {first_frame}, header word 4 {h.first_frame}; using the TRIAL field",
-            )
-        frame_count = self._fit_frames(declared, frame_layout, data_offset)
-        return DataDescription(
-            layout=frame_layout,
-            scale=float(scale),
-            point_rate=float(point_rate),
-            analog_rate=float(analog_rate),
-            data_offset=data_offset,
-            frame_count=frame_count,
-            first_frame=first_frame,
-            analog_scale=analog_scale,
-            analog_offset=analog_offset,
-            gen_scale=gen_scale,
-        )
+        return scale
 
     def _describe_rotations(self) -> RotationDescription | None:
         """The ROTATION section (docs/format.md §7.7), when ROTATION:USED and DATA_START say there
