@@ -626,20 +626,7 @@ class C3DAccessor:
         xarray.Dataset
             A copy with ``variable`` filtered: see :func:`c3dxr.analysis.filter.filter_dataset`.
         """
-        from .analysis.filter import filter_dataset
-
-        return filter_dataset(
-            self._ds,
-            cutoff,
-            btype="lowpass",
-            variable=variable,
-            channels=channels,
-            order=order,
-            zero_lag=zero_lag,
-            correct=correct,
-            min_length=min_length,
-            errors=errors,
-        )
+        return self._filter(cutoff, "lowpass", variable, channels, order, zero_lag, correct, min_length, errors)
 
     def highpass(
         self,
@@ -660,20 +647,7 @@ class C3DAccessor:
         xarray.Dataset
             A copy with ``variable`` filtered: see :func:`c3dxr.analysis.filter.filter_dataset`.
         """
-        from .analysis.filter import filter_dataset
-
-        return filter_dataset(
-            self._ds,
-            cutoff,
-            btype="highpass",
-            variable=variable,
-            channels=channels,
-            order=order,
-            zero_lag=zero_lag,
-            correct=correct,
-            min_length=min_length,
-            errors=errors,
-        )
+        return self._filter(cutoff, "highpass", variable, channels, order, zero_lag, correct, min_length, errors)
 
     def bandpass(
         self,
@@ -695,12 +669,27 @@ class C3DAccessor:
         xarray.Dataset
             A copy with ``variable`` filtered: see :func:`c3dxr.analysis.filter.filter_dataset`.
         """
+        return self._filter(band, "bandpass", variable, channels, order, zero_lag, correct, min_length, errors)
+
+    def _filter(
+        self,
+        cutoff: float | tuple[float, float],
+        btype: str,
+        variable: str,
+        channels: str | Sequence[str] | None,
+        order: int,
+        zero_lag: bool,
+        correct: bool,
+        min_length: int | None,
+        errors: ErrorPolicy,
+    ) -> xr.Dataset:
+        """The Butterworth filter behind :meth:`lowpass`, :meth:`highpass` and :meth:`bandpass`."""
         from .analysis.filter import filter_dataset
 
         return filter_dataset(
             self._ds,
-            band,
-            btype="bandpass",
+            cutoff,
+            btype=btype,  # type: ignore[arg-type]
             variable=variable,
             channels=channels,
             order=order,
