@@ -24,6 +24,7 @@ CHAR, BYTE, INT, FLOAT = -1, 1, 2, 4
 TYPE_SIZES = {CHAR: 1, BYTE: 1, INT: 2, FLOAT: 4}
 TYPE_NAMES = {CHAR: "char", BYTE: "byte", INT: "int16", FLOAT: "float32"}
 MAX_BLOCKS = 255
+EMPTY_STRINGS = 1 << 16  # empty strings (dims (0, ...)) any section may declare: 0.5 MiB of references
 
 
 @dataclass
@@ -110,10 +111,10 @@ def _decode_value(data: bytes, type_: int, dims: tuple[int, ...], processor: Pro
         length, shape = (dims[0], dims[1:]) if dims else (1, ())
         count = int(np.prod(shape, dtype=np.int64))
         if length == 0:
-            if count > limit:
+            if count > max(limit, EMPTY_STRINGS):
                 raise C3DError(
                     f"dimensions {dims} declare {count} empty strings, more than the {limit} bytes of the "
-                    "parameter section"
+                    f"parameter section (or {EMPTY_STRINGS}) justify"
                 )
             return np.full(shape, b"", dtype=object)
         raw = np.frombuffer(data, dtype=f"V{length}", count=count)

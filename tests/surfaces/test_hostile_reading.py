@@ -43,9 +43,10 @@ def test_empty_strings_bounded_by_the_section() -> None:
     with pytest.raises(c3dxr.C3DError, match="empty strings, more than the 512 bytes"):
         decode_parameters(data, intel, errors="raise")
     assert decode_parameters(data, intel, errors="ignore").records == [Group(1, "POINT")]  # those before it kept
-    fine = Parameter(1, "UNITS", CHAR, (0, 3), np.empty(0, object))  # 3 empty strings
-    section = decode_parameters(encode_parameters(ParameterSection([Group(1, "POINT"), fine]), intel), intel)
-    assert list(section.records[1].value) == [b""] * 3
+    for shape in ((3,), (40, 40)):  # 3, and 1600 empty strings (more than the section's 512 bytes): valid
+        fine = Parameter(1, "UNITS", CHAR, (0, *shape), np.empty(0, object))
+        section = decode_parameters(encode_parameters(ParameterSection([Group(1, "POINT"), fine]), intel), intel)
+        assert section.records[1].value.shape == shape and set(section.records[1].value.ravel()) == {b""}
 
 
 @pytest.mark.parametrize("used", [3e8, 1e6])
