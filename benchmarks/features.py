@@ -4,7 +4,7 @@
     python benchmarks/features.py [CORPUS]
 
 For ezc3d, py-c3d, pyomeca and kineticstoolkit (each skipped with a note when not installed)
-it tries, on real files of the corpus (``$C3DXR_CORPUS`` or ``../shared/c3d`` by default):
+it tries, on real files of the corpus (``$C3DXR_CORPUS``, or a ``shared/c3d`` folder next to the checkout's folder):
 reading an Intel, a DEC and a MIPS file and one with more labels than points; what a read returns; force platforms; events; more
 than 255 point labels; writing a C3D file (read back with c3dxr to say what was written);
 netCDF through xarray.  It prints one line per check, ``library  check  result``.  Each check
