@@ -45,12 +45,6 @@ _LAZY = {
     "to_c3d": ("c3dxr.api", "to_c3d"),
     "remove_stale_temporaries": ("c3dxr._records.writer", "remove_stale_temporaries"),
     "open_trials": ("c3dxr.trial", "open_trials"),
-    "event": ("c3dxr.analysis.event", None),
-    "forceplate": ("c3dxr.analysis.forceplate", None),
-    "platform": ("c3dxr.analysis.forceplate", None),  # the module's name before 0.2 (it shadowed the stdlib's)
-    "gap": ("c3dxr.analysis.gap", None),
-    "resample": ("c3dxr.analysis.resample", None),
-    "table": ("c3dxr.analysis.table", None),
     # OpenSim's text formats (c3dxr.opensim)
     "opensim": ("c3dxr.opensim", None),
     "open_trc": ("c3dxr.opensim.trc", "open_trc"),
@@ -70,6 +64,8 @@ _MOVED = {
     "c3dxr.resample": "c3dxr.analysis.resample",
     "c3dxr.table": "c3dxr.analysis.table",
 }
+# the analysis modules as attributes too: c3dxr.resample, c3dxr.platform (the old name of forceplate), ...
+_LAZY.update({old.removeprefix("c3dxr."): (new, None) for old, new in _MOVED.items()})
 
 
 class _ModuleAliases(importlib.abc.MetaPathFinder, importlib.abc.Loader):
