@@ -9,13 +9,11 @@ import xarray as xr
 
 import c3dxr
 from c3dxr.analysis import emg
-from tests.support.corpus import corpus_rows, open_corpus
 
 signal = pytest.importorskip("scipy.signal")
 
 POINT_RATE, SUB = 100.0, 20
 ANALOG_RATE = POINT_RATE * SUB
-GAIT = "anybody/ADL_Gait/2014001_C1_01.c3d"
 
 
 def _trial(analogs: np.ndarray, labels: list[str]) -> xr.Dataset:
@@ -141,12 +139,11 @@ def test_trial_stacks_and_dask() -> None:
     np.testing.assert_allclose(lazy.analogs.values, eager.analogs.values, rtol=1e-6)
 
 
-@pytest.mark.skipif(not any(r["file"] == GAIT for r in corpus_rows()), reason="corpus not found")
-def test_corpus_emg_envelopes() -> None:
+def test_corpus_emg_envelopes(gait_trial: xr.Dataset) -> None:
     """Eight EMG channels of a real gait trial (1500 Hz): the envelopes are the scipy chain by
     hand at the corrected cutoffs (Winter's C for order 2 and two passes), non-negative up to
     the low-pass's undershoot, and normalised peaks are 100 %."""
-    ds = open_corpus(next(r for r in corpus_rows() if r["file"] == GAIT)).load()
+    ds = gait_trial
     muscles = [c for c in ds.channel.values.tolist() if c.startswith("R_")]
     assert len(muscles) == 8
     out = ds.c3d.emg_envelope(muscles).c3d.emg_normalize(muscles)

@@ -13,12 +13,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import c3dxr
-from tests.support.corpus import corpus_rows, open_corpus
 
 interpolate = pytest.importorskip("scipy.interpolate")
 
 RATE = 100.0
-GAIT = "anybody/ADL_Gait/2014001_C1_01.c3d"  # 52 markers without a gap at 100 Hz
 
 
 def _trial(points: np.ndarray, *, residual: float = 1.5) -> xr.Dataset:
@@ -230,12 +228,11 @@ def test_what_to_c3d_writes_for_filled_samples(tmp_path: Path) -> None:
     assert again.points_filled.values[:, 0].sum() == 60
 
 
-@pytest.mark.skipif(not any(r["file"] == GAIT for r in corpus_rows()), reason="corpus not found")
-def test_corpus_gaps_cut_and_filled() -> None:
+def test_corpus_gaps_cut_and_filled(gait_trial: xr.Dataset) -> None:
     """Gaps of 10 frames cut out of a real gait trial's pelvis markers and filled by each method:
     the errors against the recorded positions, as measured on this trial (the pelvis moves
     ~1.3 m/s forward and ~30 mm up and down; its four markers are rigid up to skin motion)."""
-    ds = open_corpus(next(r for r in corpus_rows() if r["file"] == GAIT)).load()
+    ds = gait_trial
     pelvis = ["L_IAS", "L_IPS", "R_IPS", "R_IAS"]
     cut = ds.copy(deep=True)
     cut["points"].loc[{"point": "R_IAS"}] = cut.points.sel(point="R_IAS").where((cut.frame < 150) | (cut.frame > 159))

@@ -14,12 +14,10 @@ from hypothesis import strategies as st
 
 import c3dxr
 from c3dxr.analysis import filter as filt
-from tests.support.corpus import corpus_rows, open_corpus
 
 signal = pytest.importorskip("scipy.signal")
 
 RATE = 100.0
-GAIT = "anybody/ADL_Gait/2014001_C1_01.c3d"  # 52 markers without a gap, 2 plates, 8 EMG; 100 / 1500 Hz
 
 
 def _amplitude(x: np.ndarray, rate: float, freq: float) -> float:
@@ -317,12 +315,11 @@ def test_without_scipy_the_error_names_the_extra(monkeypatch: pytest.MonkeyPatch
 # -- a real trial -----------------------------------------------------------------------------
 
 
-@pytest.mark.skipif(not any(r["file"] == GAIT for r in corpus_rows()), reason="corpus not found")
-def test_corpus_markers_and_forces() -> None:
+def test_corpus_markers_and_forces(gait_trial: xr.Dataset) -> None:
     """A gait trial: the markers at 6 Hz and the forces at 20 Hz are sosfiltfilt by hand; the
     filter takes out the noise above the cutoff (the high-passed residue is small) and keeps
     the motion (the 1 Hz gait pattern is not changed by more than 1 %)."""
-    ds = open_corpus(next(r for r in corpus_rows() if r["file"] == GAIT)).load()
+    ds = gait_trial
     out = ds.c3d.lowpass(6.0)
     sos = filt.design(6.0, float(ds.attrs["POINT:RATE"]))
     np.testing.assert_allclose(

@@ -30,18 +30,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.testing.compare import compare_images  # noqa: E402
 
-from tests.support.walking import PEAK, PLATE_CENTRE, STANCE, WALK, walking_trial  # noqa: E402
+from tests.support.walking import PEAK, PLATE_CENTRE, STANCE, WALK  # noqa: E402
 
 REFERENCES = Path(__file__).parent / "plot_reference"
 REGENERATE = os.environ.get("C3DXR_REGENERATE_REFERENCES") == "1"
 TOLERANCE = 6.0  # RMS, 0-255 scale
 DPI = 50
 STYLE = {"figure.figsize": (4.0, 3.0), "font.family": "DejaVu Sans", "text.hinting": "none", "axes.titlesize": 10}
-
-
-@pytest.fixture(scope="module")
-def trial(tmp_path_factory: pytest.TempPathFactory):
-    return walking_trial(tmp_path_factory.mktemp("walking"))
 
 
 @pytest.fixture(autouse=True)
@@ -65,8 +60,8 @@ def check_image(fig, name: str, tmp_path: Path) -> None:
     assert difference is None, difference
 
 
-def test_marker_curves(trial, tmp_path: Path) -> None:
-    ax = trial.c3d.plot(["LASI", "LHEE"], axes=["x", "z"])
+def test_marker_curves(walking, tmp_path: Path) -> None:
+    ax = walking.c3d.plot(["LASI", "LHEE"], axes=["x", "z"])
     assert ax.get_xlabel() == "time (s)"
     assert ax.get_ylabel() == "LASI, LHEE (mm)"  # POINT:UNITS of the file
     labels = [line.get_label() for line in ax.get_lines()]
@@ -79,8 +74,8 @@ def test_marker_curves(trial, tmp_path: Path) -> None:
     check_image(ax.figure, "curves_markers", tmp_path)
 
 
-def test_channel_curve(trial, tmp_path: Path) -> None:
-    ax = trial.c3d.plot("Fz1", events=False)
+def test_channel_curve(walking, tmp_path: Path) -> None:
+    ax = walking.c3d.plot("Fz1", events=False)
     assert ax.get_ylabel() == "Fz1 (N)"
     (line,) = ax.get_lines()
     time, values = line.get_data()
@@ -89,20 +84,20 @@ def test_channel_curve(trial, tmp_path: Path) -> None:
     check_image(ax.figure, "curves_channel", tmp_path)
 
 
-def test_angle_units(trial) -> None:
-    ax = trial.c3d.plot("LKneeAngles", axes="x")
+def test_angle_units(walking) -> None:
+    ax = walking.c3d.plot("LKneeAngles", axes="x")
     assert ax.get_ylabel() == "LKneeAngles (deg)"  # a POINT:ANGLES point without ANGLE_UNITS
 
 
-def test_mixed_units_refused(trial) -> None:
+def test_mixed_units_refused(walking) -> None:
     with pytest.raises(ValueError, match="different units"):
-        trial.c3d.plot(["LASI", "Fz1"])
+        walking.c3d.plot(["LASI", "Fz1"])
     with pytest.raises(KeyError, match="neither a point nor a channel"):
-        trial.c3d.plot("NOPE")
+        walking.c3d.plot("NOPE")
 
 
-def test_cycles(trial, tmp_path: Path) -> None:
-    ax = trial.c3d.plot_cycles("LHEE", axis="x")
+def test_cycles(walking, tmp_path: Path) -> None:
+    ax = walking.c3d.plot_cycles("LHEE", axis="x")
     assert ax.get_xlabel() == "gait cycle (%)" and ax.get_ylabel() == "LHEE x (mm)"
     lines = {line.get_label(): line for line in ax.get_lines()}
     assert set(lines) == {"Left (n = 1)", "Right (n = 1)"}
@@ -116,8 +111,8 @@ def test_cycles(trial, tmp_path: Path) -> None:
     check_image(ax.figure, "cycles", tmp_path)
 
 
-def test_forces(trial, tmp_path: Path) -> None:
-    (ax,) = trial.c3d.plot_forces()
+def test_forces(walking, tmp_path: Path) -> None:
+    (ax,) = walking.c3d.plot_forces()
     assert ax.get_ylabel() == "plate 1 force (N)"
     lines = {line.get_label(): line for line in ax.get_lines()}
     assert np.nanmax(lines["Fz"].get_ydata()) == pytest.approx(PEAK, rel=1e-3)
@@ -125,17 +120,17 @@ def test_forces(trial, tmp_path: Path) -> None:
     check_image(ax.figure, "forces", tmp_path)
 
 
-def test_without_matplotlib(trial, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_without_matplotlib(walking, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "matplotlib.pyplot", None)  # import fails
     with pytest.raises(ImportError, match=r'pip install "c3dxr\[plot\]"'):
-        trial.c3d.plot("LASI")
+        walking.c3d.plot("LASI")
 
 
-def test_tolerance_sees_a_moved_curve(trial, tmp_path: Path) -> None:
+def test_tolerance_sees_a_moved_curve(walking, tmp_path: Path) -> None:
     """The comparison is not so loose that another curve passes: the pelvis's cycle is not the heel's."""
     if REGENERATE:
         pytest.skip("references being regenerated")
-    ax = trial.c3d.plot_cycles("LASI", axis="x")
+    ax = walking.c3d.plot_cycles("LASI", axis="x")
     actual = tmp_path / "moved.png"
     ax.figure.savefig(actual, dpi=DPI)
     assert compare_images(str(REFERENCES / "cycles.png"), str(actual), tol=TOLERANCE) is not None

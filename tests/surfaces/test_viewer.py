@@ -33,7 +33,7 @@ from c3dxr import C3DError
 from c3dxr.cli import main
 from c3dxr.view.viewer import MISSING, payload, quantize, second_differences
 from tests.support.browser import start_browser
-from tests.support.walking import PEAK, STANCE, walking_trial
+from tests.support.walking import PEAK, STANCE
 
 pytest.importorskip("plotly")
 
@@ -41,11 +41,6 @@ MARKER_RGB = (31, 119, 180)  # the markers' colour in viewer.js
 FORCE_RGB = (214, 39, 40)  # the ground reaction's
 PLATE_RGB = (85, 85, 153)  # the plates' outlines
 COLOUR_TOLERANCE = 30  # per channel: anti-aliased edges are left out, line cores kept
-
-
-@pytest.fixture(scope="module")
-def trial(tmp_path_factory: pytest.TempPathFactory):
-    return walking_trial(tmp_path_factory.mktemp("walking"))
 
 
 def undo_differences(planes: np.ndarray, frames: int) -> np.ndarray:
@@ -90,8 +85,8 @@ def test_second_differences_undone() -> None:
     assert undo_differences(planes, 4).tolist() == codes.reshape(4, 3).tolist()
 
 
-def test_payload_of_the_trial(trial) -> None:
-    data = payload(trial, links=[("LASI", "RASI")])
+def test_payload_of_the_trial(walking) -> None:
+    data = payload(walking, links=[("LASI", "RASI")])
     assert data["labels"] == ["LASI", "RASI", "LKNE", "LHEE"]  # the angle point is no position
     assert data["links"] == [[0, 1]]
     # the markers' extent: x 0 (LASI at 0 s) .. 2040 (LKNE at 1.99 s), y -120 .. 130 (LKNE's
@@ -99,7 +94,7 @@ def test_payload_of_the_trial(trial) -> None:
     extent = np.array([data["low"], data["high"]])
     assert extent == pytest.approx(np.array([[0, -120, 60], [2040, 130, 950]]), abs=max(data["step"]))
     assert data["frames"] == list(range(1, 201)) and data["rate"] == 100.0
-    points = trial["points"].sel(point=data["labels"]).values
+    points = walking["points"].sel(point=data["labels"]).values
     assert np.nanmax(np.abs(decode_points(data) - points)) <= max(data["step"]) / 2 + 1e-3  # float32 input
     reactions = np.frombuffer(zlib.decompress(b64decode(data["reactions"])), "<f4").reshape(200, 1, 6)
     stance = int(round(np.mean(STANCE) * 100))  # frame index of the peak
@@ -117,32 +112,32 @@ def test_payload_of_the_trial(trial) -> None:
     assert data["plates"][0]["corners"][0] == [1000.0, 200.0, 0.0]
 
 
-def test_bad_links_and_axes(trial) -> None:
+def test_bad_links_and_axes(walking) -> None:
     with pytest.raises(KeyError, match="no point 'XYZ'"):
-        payload(trial, links=[("LASI", "XYZ")])
+        payload(walking, links=[("LASI", "XYZ")])
     with pytest.raises(ValueError, match="up must be"):
-        payload(trial, up="w")
+        payload(walking, up="w")
 
 
-def test_no_frames_or_no_points(trial) -> None:
+def test_no_frames_or_no_points(walking) -> None:
     with pytest.raises(C3DError, match="at least one frame"):
-        payload(trial.isel(frame=slice(0, 0)))
+        payload(walking.isel(frame=slice(0, 0)))
     with pytest.raises(C3DError, match="needs a `points` variable"):
-        payload(trial.drop_vars("points"))
+        payload(walking.drop_vars("points"))
 
 
-def test_links_from_the_dataset(trial) -> None:
-    assert payload(trial.assign_attrs(viewer_links=["LASI-RASI", "LKNE-LHEE"]))["links"] == [[0, 1], [2, 3]]
+def test_links_from_the_dataset(walking) -> None:
+    assert payload(walking.assign_attrs(viewer_links=["LASI-RASI", "LKNE-LHEE"]))["links"] == [[0, 1], [2, 3]]
 
 
-def test_without_plotly(trial, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_without_plotly(walking, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "plotly.offline", None)
     with pytest.raises(ImportError, match=r'pip install "c3dxr\[viewer\]"'):
-        trial.c3d.view()
+        walking.c3d.view()
 
 
-def test_page_and_notebook_view(trial, tmp_path: Path) -> None:
-    viewer = trial.c3d.view(links=[("LASI", "RASI")])
+def test_page_and_notebook_view(walking, tmp_path: Path) -> None:
+    viewer = walking.c3d.view(links=[("LASI", "RASI")])
     path = viewer.save(tmp_path / "trial.html")
     text = path.read_text()
     assert text.startswith("<!DOCTYPE html>")
@@ -157,8 +152,8 @@ def test_page_and_notebook_view(trial, tmp_path: Path) -> None:
     ]
 
 
-def test_cli_view(trial, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    source = Path(trial.encoding["source"])
+def test_cli_view(walking, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    source = Path(walking.encoding["source"])
     out = tmp_path / "trial.html"
     assert main(["view", str(source), "-o", str(out), "--link", "LASI-RASI"]) == 0
     assert out.stat().st_size > 1000 and f"{out}:" in capsys.readouterr().err
@@ -181,9 +176,9 @@ def pixels(png: bytes, rgb: tuple[int, int, int]) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def page(trial, tmp_path_factory: pytest.TempPathFactory):
+def page(walking, tmp_path_factory: pytest.TempPathFactory):
     path = tmp_path_factory.mktemp("page") / "trial.html"
-    trial.c3d.view(links=[("LASI", "RASI"), ("LKNE", "LHEE")]).save(path)
+    walking.c3d.view(links=[("LASI", "RASI"), ("LKNE", "LHEE")]).save(path)
     browser, reason = start_browser(width=900, height=650)
     if browser is None:
         pytest.skip(reason)
@@ -208,12 +203,12 @@ def test_page_starts_without_errors(page) -> None:
     assert page.errors == []
 
 
-def test_page_decodes_the_coordinates(page, trial) -> None:
+def test_page_decodes_the_coordinates(page, walking) -> None:
     step = max(page.evaluate("JSON.parse(document.getElementById('c3dxr-data').textContent).step"))
     labels = ["LASI", "RASI", "LKNE", "LHEE"]
     for frame in (0, 57, 199):
         shown = np.array(page.evaluate(f"window.c3dxrViewer.coordinates({frame})"), np.float64).T
-        assert np.abs(shown - trial["points"].sel(point=labels).values[frame]).max() <= step / 2 + 1e-3
+        assert np.abs(shown - walking["points"].sel(point=labels).values[frame]).max() <= step / 2 + 1e-3
 
 
 def test_slider_markers_and_force_vector(page) -> None:
@@ -267,12 +262,12 @@ def test_benchmark_smoke_run(tmp_path: Path) -> None:
     assert "page:" in result.stdout and ("time to first frame" in result.stdout or "skipped" in result.stdout)
 
 
-def test_notebook_iframe_runs(trial, tmp_path: Path) -> None:
+def test_notebook_iframe_runs(walking, tmp_path: Path) -> None:
     """What a notebook shows (``_repr_html_``: the page in a sandboxed srcdoc iframe) draws the
     markers and the plate: its pixels appear in the host page's screenshot."""
     host = tmp_path / "notebook.html"
     host.write_text(
-        f"<!DOCTYPE html><html><body style='margin:0'>{trial.c3d.view(height=600)._repr_html_()}</body></html>"
+        f"<!DOCTYPE html><html><body style='margin:0'>{walking.c3d.view(height=600)._repr_html_()}</body></html>"
     )
     browser, reason = start_browser(width=900, height=650)
     if browser is None:
