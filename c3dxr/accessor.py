@@ -551,25 +551,93 @@ class C3DAccessor:
         events: bool = True,
         ax: Any = None,
     ) -> Any:
-        """Points' coordinates or channels against time with the events as vertical lines (matplotlib,
-        the ``plot`` extra): see :func:`c3dxr.view.plot.curves`; returns the Axes."""
+        """Points' coordinates or channels against time, the events as vertical lines.
+
+        Parameters
+        ----------
+        names : str or sequence of str
+            Point or channel labels, all in one unit (markers in mm and angles in deg do not mix).
+        axes : str or sequence of str
+            The coordinates drawn of each point (ignored for channels).
+        events : bool
+            Draw the trial's events.
+        ax : matplotlib.axes.Axes, optional
+            Where to draw; a new figure by default.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+            The Axes drawn into (:func:`c3dxr.view.plot.curves`).
+
+        Raises
+        ------
+        KeyError
+            A name that is neither a point nor a channel.
+        ValueError
+            Names in different units.
+        ImportError
+            Without matplotlib (``pip install "c3dxr[plot]"``).
+        """
         from .view.plot import curves
 
         return curves(self._ds, names, axes=axes, events=events, ax=ax)
 
     def plot_cycles(self, name: str, *, axis: str = "z", samples: int = 101, ax: Any = None) -> Any:
-        """A point's coordinate or a channel over the gait cycles on 0-100 %, mean ± SD per side:
-        see :func:`c3dxr.view.plot.cycles`; returns the Axes."""
+        """A point's coordinate or a channel over the gait cycles on 0-100 %, mean ± SD per side.
+
+        Parameters
+        ----------
+        name : str
+            A point or channel label.
+        axis : str
+            The coordinate drawn of a point (ignored for a channel).
+        samples : int
+            Samples of the normalised cycle (101: one per 1 %).
+        ax : matplotlib.axes.Axes, optional
+            Where to draw; a new figure by default.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+            The Axes drawn into (:func:`c3dxr.view.plot.cycles`).
+
+        Raises
+        ------
+        KeyError
+            ``name`` is unknown, or the foot strikes make no cycle (two per side make one).
+        ImportError
+            Without matplotlib (``pip install "c3dxr[plot]"``).
+        """
         from .view.plot import cycles
 
         return cycles(self._ds, name, axis=axis, samples=samples, ax=ax)
 
-    def plot_forces(self, *, events: bool = True) -> Any:
-        """Each force plate's Fx, Fy, Fz (N, lab axes) against time, one Axes per plate: see
-        :func:`c3dxr.view.plot.forces`; returns the Axes."""
+    def plot_forces(self, *, events: bool = True, threshold: float | None = None) -> Any:
+        """Each force plate's Fx, Fy, Fz (N, lab axes) against time, one Axes per plate.
+
+        Parameters
+        ----------
+        events : bool
+            Draw the trial's events.
+        threshold : float, optional
+            As for :func:`c3dxr.analysis.forceplate.forces` (its default when None); it moves only
+            the centre of pressure, which is not drawn.
+
+        Returns
+        -------
+        numpy.ndarray
+            The Axes of a new figure, one per plate (:func:`c3dxr.view.plot.forces`).
+
+        Raises
+        ------
+        ValueError
+            The trial has no supported force plate.
+        ImportError
+            Without matplotlib (``pip install "c3dxr[plot]"``).
+        """
         from .view.plot import forces
 
-        return forces(self._ds, events=events)
+        return forces(self._ds, events=events, threshold=threshold)
 
     def view(
         self,
@@ -580,8 +648,37 @@ class C3DAccessor:
         resolution: float | None = None,
         height: int = 600,
     ) -> Any:
-        """The trial in the interactive 3D viewer (plotly, the ``viewer`` extra): shown inline in
-        Jupyter, ``.save("trial.html")`` writes a standalone page; see :func:`c3dxr.view.viewer.view`."""
+        """The trial in the interactive 3D viewer: markers, links, plates and forces over a time slider.
+
+        Parameters
+        ----------
+        links : sequence of (str, str), optional
+            Point labels joined by a line; by default the ``viewer_links`` attribute ("LASI-RASI").
+        up : {"z", "y"}
+            The vertical lab axis.
+        title : str, optional
+            The page's title.
+        resolution : float, optional
+            The coordinates' grid step in the page, in their units (default: the largest axis
+            range over 16 000).
+        height : int
+            Pixels of the inline view in a notebook.
+
+        Returns
+        -------
+        c3dxr.view.viewer.Viewer
+            Shown inline by Jupyter; ``.save("trial.html")`` writes a standalone page
+            (:func:`c3dxr.view.viewer.view`).
+
+        Raises
+        ------
+        C3DError
+            The trial has no ``points`` of the (frame, point, axis) shape.
+        KeyError
+            A link names a point the trial lacks.
+        ImportError
+            Without plotly (``pip install "c3dxr[viewer]"``).
+        """
         from .view.viewer import view
 
         return view(self._ds, links=links, up=up, title=title, resolution=resolution, height=height)
@@ -640,7 +737,14 @@ class C3DAccessor:
         min_length: int | None = None,
         errors: ErrorPolicy = "warn",
     ) -> xr.Dataset:
-        """A high-pass Butterworth filter; the parameters are those of :meth:`lowpass`.
+        """A high-pass Butterworth filter, zero lag, each valid segment on its own.
+
+        Parameters
+        ----------
+        cutoff : float
+            The cutoff in Hz.
+        variable, channels, order, zero_lag, correct, min_length, errors
+            As for :meth:`lowpass`.
 
         Returns
         -------
@@ -661,8 +765,16 @@ class C3DAccessor:
         min_length: int | None = None,
         errors: ErrorPolicy = "warn",
     ) -> xr.Dataset:
-        """A band-pass Butterworth filter on ``band = (low, high)`` Hz; the other parameters are
-        those of :meth:`lowpass` (``variable`` defaults to ``"analogs"``).
+        """A band-pass Butterworth filter, zero lag, each valid segment on its own.
+
+        Parameters
+        ----------
+        band : (float, float)
+            The band's edges ``(low, high)`` in Hz.
+        variable : str
+            ``"analogs"`` (the default: band-passing is for signals such as EMG) or ``"points"``.
+        channels, order, zero_lag, correct, min_length, errors
+            As for :meth:`lowpass`.
 
         Returns
         -------
@@ -870,8 +982,30 @@ class C3DAccessor:
         gaps: str = "blank",
         overwrite: bool = False,
     ) -> None:
-        """Write the markers as an OpenSim TRC file: see :func:`c3dxr.opensim.to_trc`
-        (``rotation`` "z-up", "z-up-y-forward", "y-up" or a matrix is required)."""
+        """Write the markers as an OpenSim TRC file (:func:`c3dxr.opensim.to_trc`).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file written.
+        rotation : {"z-up", "z-up-y-forward", "y-up"} or (3, 3) array
+            Lab to OpenSim axes; required, never guessed.
+        units : {"m", "cm", "mm"}
+            The file's length unit.
+        points : sequence of str, optional
+            The labels written; by default the points of type "marker".
+        gaps : {"blank", "nan"}
+            How a missing coordinate is written.
+        overwrite : bool
+            Replace an existing file.
+
+        Raises
+        ------
+        C3DError
+            No points to write, an unknown unit or rotation, or a label with a tab or line break.
+        FileExistsError
+            ``path`` exists and ``overwrite`` is false.
+        """
         from .opensim.trc import to_trc
 
         to_trc(self._ds, path, rotation=rotation, units=units, points=points, gaps=gaps, overwrite=overwrite)
@@ -889,8 +1023,38 @@ class C3DAccessor:
         errors: ErrorPolicy = "warn",
         overwrite: bool = False,
     ) -> None:
-        """Write the force plates' ground reaction forces as a MOT file for OpenSim's
-        ExternalLoads: see :func:`c3dxr.opensim.to_mot` (``rotation`` is required)."""
+        """Write the force plates' ground reaction forces as a MOT file for OpenSim's ExternalLoads.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file written.
+        rotation : {"z-up", "z-up-y-forward", "y-up"} or (3, 3) array
+            Lab to OpenSim axes, as for :meth:`to_trc`; required.
+        units : {"m", "cm", "mm"}
+            Unit of the points of application and of the torques (N x unit).
+        rate : float, optional
+            Every analog sample by default; else a rate in Hz, resampled linearly.
+        feet : mapping of int to str, optional
+            Plate number to a foot's column prefix (``{1: "r", 2: "l"}``); by default a prefix per
+            plate (``1_``, ``2_``).
+        threshold : float
+            Normal force (N) below which a plate has no centre of pressure.
+        baseline : bool
+            Subtract each load signal's mean over the ZERO frames first.
+        errors : {"raise", "warn", "ignore"}
+            What a plate that cannot be used does (:func:`c3dxr.analysis.forceplate.forces`).
+        overwrite : bool
+            Replace an existing file.
+
+        Raises
+        ------
+        C3DError
+            No supported plate, ``feet`` naming a plate the trial lacks, or two plates of one foot
+            loaded together (:func:`c3dxr.opensim.grf_table`).
+        FileExistsError
+            ``path`` exists and ``overwrite`` is false.
+        """
         from .opensim.sto import to_mot
 
         to_mot(

@@ -8,8 +8,10 @@ import inspect
 import pytest
 
 from c3dxr.accessor import C3DAccessor
-from c3dxr.analysis import event, forceplate, gap, resample, table
+from c3dxr.analysis import emg, event, fill, forceplate, gap, resample, table
 from c3dxr.api import to_c3d
+from c3dxr.opensim import sto, trc
+from c3dxr.view import plot, viewer
 
 METHODS = {
     "to_c3d": to_c3d,
@@ -26,7 +28,19 @@ METHODS = {
     "gaps": gap.gaps,
     "valid_fraction": gap.valid_fraction,
     "platforms": forceplate.forces,
+    "fill_gaps": fill.fill_gaps,
+    "emg_rectify": emg.rectify,
+    "emg_envelope": emg.envelope,
+    "emg_rms": emg.moving_rms,
+    "emg_normalize": emg.normalize,
+    "plot": plot.curves,
+    "plot_cycles": plot.cycles,
+    "plot_forces": plot.forces,
+    "view": viewer.view,
+    "to_trc": trc.to_trc,
+    "to_mot": sto.to_mot,
 }
+PUBLIC = sorted(name for name, _ in inspect.getmembers(C3DAccessor, inspect.isfunction) if not name.startswith("_"))
 
 
 def _options(function: object, skip: int) -> list[tuple[str, object, object]]:
@@ -47,7 +61,7 @@ def test_no_public_method_takes_arbitrary_keywords() -> None:
             assert inspect.Parameter.VAR_KEYWORD not in kinds, name
 
 
-@pytest.mark.parametrize("name", sorted(METHODS))
+@pytest.mark.parametrize("name", PUBLIC)
 def test_method_docstring_has_numpy_sections(name: str) -> None:
     doc = getattr(C3DAccessor, name).__doc__ or ""
     assert "Returns\n" in doc or "Raises\n" in doc, name
