@@ -148,9 +148,25 @@ def frame_origin(ds: xr.Dataset) -> int:
 
 
 def frame_times(ds: xr.Dataset) -> np.ndarray:
-    """The time of each frame in seconds (float64): the ``time`` coordinate, or for a Dataset
-    without one ``(frame - origin) / POINT:RATE`` with the origin of :func:`frame_origin`, as
-    the reader computes it."""
+    """The time of each frame in seconds.
+
+    Parameters
+    ----------
+    ds
+        A Dataset along ``frame``.
+
+    Returns
+    -------
+    numpy.ndarray
+        float64 seconds: the ``time`` coordinate, or for a Dataset without one
+        ``(frame - origin) / POINT:RATE`` with the origin of :func:`frame_origin`, as the reader
+        computes it.
+
+    Raises
+    ------
+    ValueError
+        Without ``time``, when the Dataset has no usable POINT:RATE (:func:`point_rate`).
+    """
     if "time" in ds.coords:
         return np.asarray(ds["time"].values, dtype=np.float64)
     frames = np.asarray(ds["frame"].values, dtype=np.float64)

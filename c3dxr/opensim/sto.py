@@ -173,7 +173,12 @@ def to_mot(
 ) -> None:
     """Write the ground reaction forces as a MOT file for OpenSim's ExternalLoads.
 
-    The keywords are those of :func:`grf_table` (the table written) and :func:`to_sto`.
+    Parameters
+    ----------
+    ds, rotation, units, rate, feet, threshold, baseline, errors
+        As for :func:`grf_table`, which makes the table written.
+    path, overwrite
+        As for :func:`to_sto`, which writes it.
 
     Raises
     ------

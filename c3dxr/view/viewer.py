@@ -141,9 +141,20 @@ def quantize(points: np.ndarray, resolution: float | None = None) -> tuple[np.nd
 
 
 def second_differences(codes: np.ndarray) -> bytes:
-    """int16 codes (frame, ...) as second differences along the frames (modulo 2**16, the two
-    frames before the first taken as 0), low bytes then high bytes: what deflate packs best for
-    smooth motion.  The page undoes it per column: ``q = r + 2 q[f-1] - q[f-2]`` (modulo 2**16)."""
+    """Codes as second differences along the frames: what deflate packs best for smooth motion.
+
+    Parameters
+    ----------
+    codes
+        int16 codes (frame, ...); the two frames before the first are taken as 0.
+
+    Returns
+    -------
+    bytes
+        The differences modulo 2**16 per column of the flattened trailing dimensions, all low
+        bytes then all high bytes.  The page undoes them per column:
+        ``q = r + 2 q[f-1] - q[f-2]`` (modulo 2**16).
+    """
     flat = codes.reshape(codes.shape[0], -1).astype(np.uint16).astype(np.int64)
     padded = np.concatenate([np.zeros((2, flat.shape[1]), np.int64), flat])
     residual = (padded[2:] - 2 * padded[1:-1] + padded[:-2]) % 65536
