@@ -110,7 +110,8 @@ def test_page_samples_run(page: Path, tmp_path: Path, monkeypatch: pytest.Monkey
 def test_strict_build(tmp_path: Path) -> None:
     """sphinx-build -W --keep-going -b html: any warning fails, the messages are shown."""
     out = tmp_path / "html"
-    env = dict(os.environ, PYTHONWARNINGS="ignore::DeprecationWarning")
+    # TMPDIR: the viewer page that docs/conf.py exports goes to a temporary folder, here pytest's
+    env = dict(os.environ, PYTHONWARNINGS="ignore::DeprecationWarning", TMPDIR=str(tmp_path))
     result = subprocess.run(
         [
             sys.executable,
