@@ -38,10 +38,12 @@ from .attributes import (
     unique_labels,
 )
 from .layout import DEFAULT_SECTION, HEADER_ATTR, LAYOUT_ATTR, check_whole, load_layout
+from .pieces import FramePieces, ValueRanges, held_in_memory
 
 SPLIT = 255  # entries per LABELS, LABELS2, … (docs/format.md §7.1)
 INT16_FIT = 32000  # |stored| aimed at when a scale is chosen (docs/format.md §6.2)
 STORAGES = ("float", "integer")
+STREAMED = ("points", "residuals", "camera_masks", "analogs")  # read a run of frames at a time when lazy
 
 
 class _Pending(Parameter):
@@ -215,18 +217,31 @@ class _Encoder:
 
     # -- data -----------------------------------------------------------------------------
 
-    def _array(self, name: str, dims: tuple[str, ...], shape: tuple[int, ...], fill: float) -> np.ndarray:
+    def _array(
+        self,
+        name: str,
+        dims: tuple[str, ...],
+        shape: tuple[int, ...],
+        fill: float,
+        prepare: Callable[[np.ndarray], np.ndarray] = lambda values: values,
+    ) -> Any:
+        """Variable ``name`` in the file's order, through ``prepare`` (which converts and
+        checks values): a numpy array when it is in memory, else :class:`FramePieces` that
+        read it a run of frames at a time (a lazy or dask-backed variable along ``frame``).
+        A missing variable is ``fill`` everywhere (a broadcast array: no memory)."""
         if name not in self.ds:
-            return np.full(shape, fill)
+            return prepare(np.broadcast_to(np.asarray(fill), shape))
         var = self.ds.variables[name]  # the Variable: a DataArray would rebuild every coordinate
         if set(var.dims) != set(dims):
             raise C3DError(f"variable {name} has dims {var.dims}; c3dxr writes {dims}")
-        values = np.asarray(var.transpose(*dims).values)
-        for axis, dim in enumerate(dims):
-            order = self._order(dim)
-            if order is not None:
-                values = np.take(values, order, axis=axis)
-        return values
+        var = var.transpose(*dims)
+        orders = [(axis, order) for axis, dim in enumerate(dims) if (order := self._order(dim)) is not None]
+        if name in STREAMED and not held_in_memory(var):
+            return FramePieces(var, orders, prepare)
+        values = np.asarray(var.values)
+        for axis, order in orders:
+            values = np.take(values, order, axis=axis)
+        return prepare(values)
 
     def _order(self, dim: str) -> np.ndarray | None:
         """Positions that put ``axis`` in x, y, z order, or ``subsample`` in 0..n-1 order, by their
@@ -245,18 +260,18 @@ class _Encoder:
         f, p = self.n_frames, self.n_points
         if "axis" in self.ds.dims and self.ds.sizes["axis"] != 3:
             raise C3DError(f"dimension axis has length {self.ds.sizes['axis']}; points need x, y, z")
-        points = _floating(self._array("points", ("frame", "point", "axis"), (f, p, 3), np.nan))
-        residuals = _floating(self._array("residuals", ("frame", "point"), (f, p), 0.0))
-        masks = self._array("camera_masks", ("frame", "point"), (f, p), 0)
-        if masks.dtype != np.uint8:  # as decoded, uint8 needs no conversion
-            masks = np.nan_to_num(masks.astype(np.float64)).astype(np.int64)
-        if masks.size and (masks.min() < 0 or masks.max() > 0x7F):
-            raise C3DError("camera_masks must lie in 0..127 (7 cameras fit the residual word)")
-        return PointData(points, residuals, masks.astype(np.uint8, copy=False))
+        points = self._array("points", ("frame", "point", "axis"), (f, p, 3), np.nan, _floating)
+        residuals = self._array("residuals", ("frame", "point"), (f, p), 0.0, _floating)
+        masks = self._array("camera_masks", ("frame", "point"), (f, p), np.uint8(0), _camera_masks)
+        return PointData(points, residuals, masks)
 
-    def analogs(self) -> np.ndarray:
+    def analogs(self) -> Any:
         shape = (self.n_frames, self.n_sub, self.n_channels)
-        values = _floating(self._array("analogs", ("frame", "subsample", "channel"), shape, 0.0))
+        return self._array("analogs", ("frame", "subsample", "channel"), shape, 0.0, self._analog_values)
+
+    def _analog_values(self, values: np.ndarray) -> np.ndarray:
+        """Analog samples as floats; integer storage refuses NaN and infinities (naming the channels)."""
+        values = _floating(values)
         if not self.is_float and values.size and not np.isfinite(values).all():
             channels = np.flatnonzero(~np.isfinite(values).all(axis=(0, 1)))
             names = ", ".join(_strings(self.ds, "channel", "channel")[i] for i in channels[:5])
@@ -268,7 +283,7 @@ class _Encoder:
 
     # -- scales ---------------------------------------------------------------------------
 
-    def point_scale(self, points: PointData) -> float:
+    def point_scale(self, ranges: ValueRanges) -> float:
         """POINT:SCALE: the Dataset's when it suits the storage, else max|value| / 32000."""
         stored = self.ds.attrs.get("POINT:SCALE", self.header_fields.get("scale"))
         value = _scalar(stored, "POINT:SCALE", strict=self.from_scratch)
@@ -277,13 +292,13 @@ class _Encoder:
             magnitude = 1.0  # a file's POINT:SCALE of 0 or NaN: the reader used 1 (docs/format.md §6.6)
         # float storage keeps any positive scale; integer storage too, unless fitting the scales
         if magnitude == 0 or not self.is_float and self.fit_scales:
-            largest = float(_largest(points.points))
+            largest = ranges.largest_point()
             fits = magnitude > 0 and round(largest / magnitude) <= 32767
             if magnitude == 0 or not fits:
                 magnitude = largest / INT16_FIT if largest > 0 else 1.0
         return -magnitude if self.is_float else magnitude
 
-    def analog_scaling(self, values: np.ndarray, gen_scale: float, unsigned: bool) -> tuple[np.ndarray, np.ndarray]:
+    def analog_scaling(self, ranges: ValueRanges, gen_scale: float, unsigned: bool) -> tuple[np.ndarray, np.ndarray]:
         """Per-channel SCALE and OFFSET: the Dataset's where the samples fit the storage.  A
         Dataset without ``channel_scale`` (built from scratch, values in physical units) gets
         scales fitted to its values in integer storage, not steps of 1."""
@@ -302,9 +317,7 @@ class _Encoder:
             return scale, offset
         low, high = (0, 65535) if unsigned else (-32768, 32767)
         # the stored range per channel follows from the value range: (v / factor + offset) is monotonic
-        least, most = (
-            _column_reduce(reduce, values.reshape(-1, n)).astype(np.float64) for reduce in (np.fmin, np.fmax)
-        )
+        least, most = ranges.channel_extrema()
         empty = ~np.isfinite(least) & ~np.isfinite(most)  # no sample, or only NaN
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             ends = np.rint(np.stack([least, most]) / factor + offset)
@@ -444,7 +457,8 @@ class _Encoder:
         rate = self.point_rate() / step
         if not rate * self.n_sub <= float(np.finfo(np.float32).max):
             raise C3DError(f"POINT:RATE {rate:g} Hz x {self.n_sub} subsamples overflows the float32 ANALOG:RATE")
-        scale = self.point_scale(points)
+        ranges = ValueRanges(points.points, analogs)
+        scale = self.point_scale(ranges)
         last = first + self.n_frames - 1
         long = self.n_frames > 65535 or last > 65535
 
@@ -473,7 +487,7 @@ class _Encoder:
         gen_scale = _scalar(ds.attrs.get("ANALOG:GEN_SCALE"), "ANALOG:GEN_SCALE", strict=self.from_scratch)
         gen_scale = gen_scale if gen_scale is not None and np.isfinite(gen_scale) and gen_scale != 0 else 1.0
         unsigned = str(ds.attrs.get("ANALOG:FORMAT", "")).strip().upper() == "UNSIGNED"
-        analog_scale, analog_offset = self.analog_scaling(analogs, gen_scale, unsigned)
+        analog_scale, analog_offset = self.analog_scaling(ranges, gen_scale, unsigned)
         if self.wants("ANALOG", "USED", has_channels and "ANALOG" in self.section.ids):
             self.put_value("ANALOG", "USED", self.n_channels, INT)
         self.put_list("ANALOG", "LABELS", _labels(ds, "channel", "channel_label"))
@@ -712,31 +726,13 @@ def _floating(values: np.ndarray) -> np.ndarray:
     return values if values.dtype.kind == "f" else values.astype(np.float64)
 
 
-def _column_reduce(reduce: np.ufunc, values: np.ndarray, rows: int = 64) -> np.ndarray:
-    """``reduce`` (np.fmin or np.fmax, which skip NaN) of each column of 2-D ``values``.
-
-    numpy reduces along the first axis one row at a time; taking ``rows`` rows as one wide row
-    first, then those partial results, gives the same values many times faster for the few
-    columns (channels) and many rows (samples) here."""
-    empty = np.inf if reduce is np.fmin else -np.inf
-    count, width = values.shape
-    head = count // rows * rows if width else 0
-    wide = values[:head].reshape(head // rows, width * rows)
-    partial = reduce.reduce(wide, axis=0, initial=empty).reshape(rows, width)
-    return reduce(reduce.reduce(partial, axis=0, initial=empty), reduce.reduce(values[head:], axis=0, initial=empty))
-
-
-def _largest(values: np.ndarray) -> np.floating:
-    """The largest magnitude of the finite values (0 when there is none).
-
-    Two reductions that skip NaN give it, unless an infinity is among the values: only then
-    are the infinities masked out, in a pass more."""
-    low = np.fmin.reduce(values, axis=None, initial=np.inf)
-    high = np.fmax.reduce(values, axis=None, initial=-np.inf)
-    if np.isfinite(low) and np.isfinite(high):
-        return np.maximum(np.abs(low), np.abs(high))
-    magnitude = np.abs(values)
-    return np.fmax.reduce(np.where(np.isinf(magnitude), np.nan, magnitude), axis=None, initial=0.0)
+def _camera_masks(masks: np.ndarray) -> np.ndarray:
+    """Camera masks as uint8, refused outside 0..127 (NaN counts as 0)."""
+    if masks.dtype != np.uint8:  # as decoded, uint8 needs no conversion
+        masks = np.nan_to_num(masks.astype(np.float64)).astype(np.int64)
+    if masks.size and (masks.min() < 0 or masks.max() > 0x7F):
+        raise C3DError("camera_masks must lie in 0..127 (7 cameras fit the residual word)")
+    return masks.astype(np.uint8, copy=False)
 
 
 def _pending(parts: list[Parameter]) -> bool:

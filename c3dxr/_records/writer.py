@@ -38,8 +38,8 @@ class FileRecords:
     processor: Processor
     layout: FrameLayout
     scale: float
-    points: PointData
-    analogs: np.ndarray  # (frame, subsample, channel) in physical units
+    points: PointData  # each array may be anything sliced by runs of frames into numpy (a lazy source)
+    analogs: np.ndarray  # (frame, subsample, channel) in physical units; likewise
     analog_scale: np.ndarray
     analog_offset: np.ndarray
     gen_scale: float
@@ -95,24 +95,28 @@ def encode_file(records: FileRecords) -> Iterator[bytes | memoryview]:
 
 def _data_pieces(records: FileRecords) -> Iterator[memoryview]:
     """The data section in pieces of about ENCODE_BYTES, each encoded on the worker threads
-    (into the other of two buffers) while the one before it is being written."""
+    (into the other of two buffers) while the one before it is being written.
+
+    Each piece's values are taken here, in the calling thread, before its encoding starts: a
+    slice of a numpy array is a view, and a lazy source (which may decode on the worker
+    threads itself) reads just those frames, so the memory held is two pieces' worth."""
     layout, points = records.layout, records.points
-    frame_count = len(points.points) if layout.frame_bytes else 0
+    frame_count = points.points.shape[0] if layout.frame_bytes else 0
     step = max(1, ENCODE_BYTES // max(layout.frame_bytes, 1))
     starts = range(0, frame_count, step)
     buffers = [np.zeros(min(step, frame_count), dtype=layout.dtype) for _ in starts[:2]]
 
-    def encode(start: int, stop: int, piece: np.ndarray) -> None:
-        """Frames ``start:stop`` into ``piece``."""
-        there = slice(start, stop)
+    def encode(values: tuple[PointData, np.ndarray], there: slice, piece: np.ndarray) -> None:
+        """Frames ``there`` of a piece's values into ``piece``."""
+        taken, analogs = values
         encode_points(
-            PointData(points.points[there], points.residuals[there], points.camera_masks[there]),
+            PointData(taken.points[there], taken.residuals[there], taken.camera_masks[there]),
             layout,
             records.scale,
             out=piece["points"],
         )
         encode_analogs(
-            records.analogs[there],
+            analogs[there],
             layout,
             records.analog_scale,
             records.analog_offset,
@@ -124,10 +128,15 @@ def _data_pieces(records: FileRecords) -> Iterator[memoryview]:
         """Start encoding piece ``k``: its buffer, and the function that waits for it."""
         start, stop = starts[k], min(starts[k] + step, frame_count)
         piece = buffers[k % 2][: stop - start]
+        there = slice(start, stop)
+        values = (
+            PointData(points.points[there], points.residuals[there], points.camera_masks[there]),
+            records.analogs[there],
+        )
         part = -(-(stop - start) // threads.THREADS)  # frames each thread encodes
 
         def job(at: int) -> None:
-            encode(start + at, min(start + at + part, stop), piece[at : at + part])
+            encode(values, slice(at, at + part), piece[at : at + part])
 
         return piece, threads.start(job, range(0, stop - start, part))
 
