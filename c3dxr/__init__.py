@@ -30,6 +30,7 @@ if TYPE_CHECKING:
     from ._records.writer import remove_stale_temporaries
     from .analysis import event, forceplate, gap, resample, table
     from .api import open_dataset, to_c3d
+    from .appender import C3DWriter
     from .opensim import open_mot, open_sto, open_trc
     from .trial import open_trials
     from .versions import show_versions
@@ -43,6 +44,7 @@ except PackageNotFoundError:  # running from a source tree that is not installed
 _LAZY = {
     "open_dataset": ("c3dxr.api", "open_dataset"),
     "to_c3d": ("c3dxr.api", "to_c3d"),
+    "C3DWriter": ("c3dxr.appender", "C3DWriter"),
     "remove_stale_temporaries": ("c3dxr._records.writer", "remove_stale_temporaries"),
     "open_trials": ("c3dxr.trial", "open_trials"),
     # OpenSim's text formats (c3dxr.opensim)
@@ -104,6 +106,7 @@ def __dir__() -> list[str]:
 
 __all__ = [
     "C3DError",
+    "C3DWriter",
     "C3DWarning",
     "__version__",
     "event",

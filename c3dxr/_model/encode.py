@@ -46,6 +46,16 @@ STORAGES = ("float", "integer")
 STREAMED = ("points", "residuals", "camera_masks", "analogs")  # read a run of frames at a time when lazy
 
 
+@dataclass(frozen=True)
+class Scales:
+    """Scales chosen beforehand (by :class:`c3dxr.C3DWriter` when it starts a file): POINT:SCALE
+    as written (negative for float storage), and per-channel ANALOG:SCALE and OFFSET."""
+
+    point: float
+    analog: np.ndarray
+    offset: np.ndarray
+
+
 class _Pending(Parameter):
     """A coordinate-held parameter of the layout, awaiting its value (type, dims, lock and
     description are the layout's); one still pending at the end is dropped."""
@@ -193,9 +203,17 @@ def _labels(ds: xr.Dataset, dim: str, stored: str) -> list[str]:
 class _Encoder:
     """Builds the records of one Dataset."""
 
-    def __init__(self, ds: xr.Dataset, processor: str | None, storage: str | None, fit_scales: bool) -> None:
+    def __init__(
+        self,
+        ds: xr.Dataset,
+        processor: str | None,
+        storage: str | None,
+        fit_scales: bool,
+        scales: Scales | None = None,
+    ) -> None:
         self.ds = ds
         self.fit_scales = fit_scales
+        self.scales = scales
         name = processor or str(ds.attrs.get("c3d_processor", "intel"))
         if name not in PROCESSORS:
             raise C3DError(f"processor must be one of {tuple(PROCESSORS)}, not {name!r}")
@@ -285,6 +303,8 @@ class _Encoder:
 
     def point_scale(self, ranges: ValueRanges) -> float:
         """POINT:SCALE: the Dataset's when it suits the storage, else max|value| / 32000."""
+        if self.scales is not None:
+            return self.scales.point
         stored = self.ds.attrs.get("POINT:SCALE", self.header_fields.get("scale"))
         value = _scalar(stored, "POINT:SCALE", strict=self.from_scratch)
         magnitude = abs(value) if value is not None and np.isfinite(value) else 0.0
@@ -302,6 +322,8 @@ class _Encoder:
         """Per-channel SCALE and OFFSET: the Dataset's where the samples fit the storage.  A
         Dataset without ``channel_scale`` (built from scratch, values in physical units) gets
         scales fitted to its values in integer storage, not steps of 1."""
+        if self.scales is not None:
+            return self.scales.analog.copy(), self.scales.offset.copy()
         n = self.n_channels
         given = self._has_channel_numbers("channel_scale")
         scale = self._channel_numbers("channel_scale", 1.0)
@@ -739,8 +761,21 @@ def _pending(parts: list[Parameter]) -> bool:
     return any(isinstance(p, _Pending) for p in parts)
 
 
+def frame_values(ds: xr.Dataset, *, storage: str) -> tuple[PointData, Any]:
+    """The data variables of ``ds`` as they are encoded: in the file's order, converted and
+    checked (numpy arrays, or :class:`~c3dxr._model.pieces.FramePieces` for lazy ones), for
+    ``storage``; raises :class:`C3DError` for values the file cannot hold."""
+    encoder = _Encoder(ds, None, storage, fit_scales=False)
+    return encoder.point_data(), encoder.analogs()
+
+
 def records_from_dataset(
-    ds: xr.Dataset, *, processor: str | None = None, storage: str | None = None, fit_scales: bool = True
+    ds: xr.Dataset,
+    *,
+    processor: str | None = None,
+    storage: str | None = None,
+    fit_scales: bool = True,
+    scales: Scales | None = None,
 ) -> FileRecords:
     """The records that write ``ds`` as a C3D file (raises :class:`C3DError` when it cannot).
 
@@ -748,5 +783,6 @@ def records_from_dataset(
     its values fit them, and chooses new ones where they do not: that takes passes over the
     values for their ranges.  ``fit_scales=False`` keeps the Dataset's usable scales without
     those passes; :func:`~c3dxr._records.writer.encode_file` then raises
-    :class:`~c3dxr._records.writer.ScaleMisfit` at a value they cannot store."""
-    return replace(_Encoder(ds, processor, storage, fit_scales).encode(), scales_fitted=fit_scales)
+    :class:`~c3dxr._records.writer.ScaleMisfit` at a value they cannot store.  ``scales``
+    chosen beforehand are used as they are."""
+    return replace(_Encoder(ds, processor, storage, fit_scales, scales).encode(), scales_fitted=fit_scales)

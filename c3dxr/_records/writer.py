@@ -63,6 +63,19 @@ def encode_file(records: FileRecords) -> Iterator[bytes | memoryview]:
     C3DError (data that the storage cannot hold) can come from any piece: a
     :class:`ScaleMisfit` when the records' scales were not fitted to the values.
     """
+    yield from encode_start(records)
+    data_size = records.points.points.shape[0] * records.layout.dtype.itemsize
+    yield from _data_pieces(records)
+    yield bytes(-data_size % BLOCK)  # the last block zero-padded
+    if records.rotations is not None:
+        rotations = records.rotations.tobytes()
+        yield rotations + bytes(-len(rotations) % BLOCK)
+
+
+def encode_start(records: FileRecords) -> tuple[bytes, bytes]:
+    """The header and the parameter section of the file (POINT:DATA_START and header word 9
+    pointing at the data, which follows them; ROTATION:DATA_START past the data): what comes
+    before the data section, for a file of ``records.points.points.shape[0]`` frames."""
     proc, section = records.processor, records.parameters
     data_start = 2 + len(encode_parameters(section, proc)) // BLOCK
     _point("POINT", "DATA_START", section, data_start)  # without it, header word 9 alone locates the data
@@ -84,13 +97,7 @@ def encode_file(records: FileRecords) -> Iterator[bytes | memoryview]:
     parameters = encode_parameters(section, proc)
     header = records.header
     header.parameter_block, header.data_start = 2, data_start
-    yield encode_header(header, proc)
-    yield parameters
-    yield from _data_pieces(records)
-    yield bytes(-data_size % BLOCK)  # the last block zero-padded
-    if records.rotations is not None:
-        rotations = records.rotations.tobytes()
-        yield rotations + bytes(-len(rotations) % BLOCK)
+    return encode_header(header, proc), parameters
 
 
 def _data_pieces(records: FileRecords) -> Iterator[memoryview]:
