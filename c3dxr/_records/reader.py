@@ -29,6 +29,7 @@ from .rotation import RotationDescription
 from .source import ByteSource, MemoryBuffer, open_source
 
 LONG_FRAMES_MARK = 65535  # POINT:FRAMES value meaning "see LONG_FRAMES or TRIAL"
+FLOAT32_EXACT = 1 << 24  # float32 holds every whole number up to this one, not all beyond it
 
 
 @dataclass
@@ -80,6 +81,7 @@ class C3DFile:
         self.source = buffer
         self.name = name or buffer.name
         self._undeclared = False  # no frame count declared (POINT:FRAMES 0, header last < first)
+        self._long_frames_spacing = 0.0  # the float32 spacing of a LONG_FRAMES past 2^24 without TRIAL fields
         self._buffer = buffer
         self.size = len(buffer)
         self.base = self._find_base()
@@ -472,12 +474,17 @@ class C3DFile:
         if n == LONG_FRAMES_MARK:
             long_frames = self.real("POINT", "LONG_FRAMES")
             start, end = self._trial_field("ACTUAL_START_FIELD"), self._trial_field("ACTUAL_END_FIELD")
+            trial = end - start + 1 if start is not None and end is not None and end >= start else None
             if long_frames is not None and np.isfinite(long_frames) and long_frames >= n:
-                if start is not None and end is not None and end - start + 1 != round(long_frames):
+                if trial is not None and np.float32(trial) == np.float32(long_frames):
+                    return trial  # exact, where the float32 LONG_FRAMES rounds counts past 2^24 (docs/format.md §7.1.1)
+                if trial is not None:
                     report(
                         self.errors,
                         f"{name}: POINT:LONG_FRAMES says {long_frames:g} frames, TRIAL fields {start}-{end}; using LONG_FRAMES",
                     )
+                elif long_frames > FLOAT32_EXACT:
+                    self._long_frames_spacing = float(np.spacing(np.float32(long_frames)))
                 return int(round(long_frames))
             if long_frames is not None:
                 report(
@@ -536,6 +543,10 @@ class C3DFile:
         available = max(self.size - data_offset, 0) // frame_bytes
         if self.count("POINT", "FRAMES") == LONG_FRAMES_MARK and declared == LONG_FRAMES_MARK and available > declared:
             return self._strip_padding(available, layout, data_offset)
+        if self._long_frames_spacing:  # LONG_FRAMES past 2^24 alone: the frames the data hold, within its rounding
+            found = self._strip_padding(available, layout, data_offset)
+            if abs(found - declared) <= self._long_frames_spacing / 2:
+                return found
         if self._undeclared and available > 0:
             found = self._strip_padding(available, layout, data_offset)
             if found:

@@ -1,10 +1,13 @@
 """Record layer: writing a file's bytes to a binary file object or an fsspec file or URL.
 
 A local path goes through :func:`.writer.write_file` (a temporary file and a rename); the
-targets here cannot be renamed into place, so the whole file is encoded in memory first and
-written in one go only once every byte of it is known (docs/remote.md §4): a Dataset that
-cannot become C3D writes nothing.  For an object store the one write is a single upload, which
-the store makes visible whole or not at all; a file object gets one ``write`` call.
+targets here cannot be renamed into place.  A file object positioned at its end that can seek
+(a file opened ``"wb"`` or ``"ab"``, a ``BytesIO``) is written piece by piece as the pieces are
+encoded, and cut back to where it was if the writing fails, so a Dataset that cannot become C3D
+leaves it as it was and memory stays bounded by a piece.  Any other target gets the whole file
+encoded in memory first and written in one go only once every byte of it is known
+(docs/remote.md §4): for an object store that one write is a single upload, which the store
+makes visible whole or not at all; a stream that cannot seek gets one ``write`` call.
 Imports: the standard library and the other record modules only (never xarray).
 """
 
@@ -30,7 +33,8 @@ def write_target(
     overwrite: bool = False,
     storage_options: dict[str, Any] | None = None,
 ) -> None:
-    """Encode ``chunks`` to the end, then write them to ``target`` in one call.
+    """Write ``chunks`` to ``target``: as they come to a file object at its end that can seek
+    (cut back on failure), else encoded to the end and written in one call.
 
     Parameters
     ----------
@@ -66,8 +70,10 @@ def write_target(
         data = _joined(chunks)
         fs.pipe_file(path, data)
         return
-    data = _joined(chunks)
-    target.write(data)
+    if _at_end(target):
+        _write_rewinding(target, chunks)
+    else:
+        target.write(_joined(chunks))
     flush = getattr(target, "flush", None)
     if callable(flush):
         flush()
@@ -79,3 +85,30 @@ def _joined(chunks: Iterable[bytes | memoryview]) -> bytes:
     for chunk in chunks:
         out += chunk
     return bytes(out)
+
+
+def _at_end(target: Any) -> bool:
+    """Whether a file object can seek and stands at its end (so cutting it back to here after a
+    failed write removes only what the write added)."""
+    try:
+        if not target.seekable():
+            return False
+        here = target.tell()
+        end = target.seek(0, io.SEEK_END)
+        target.seek(here)
+    except (AttributeError, OSError, ValueError):
+        return False
+    return bool(here == end)
+
+
+def _write_rewinding(target: Any, chunks: Iterable[bytes | memoryview]) -> None:
+    """Write each chunk as it comes; if the encoding or the writing fails, cut the file back to
+    where it started (then raise)."""
+    start = target.tell()
+    try:
+        for chunk in chunks:
+            target.write(chunk)
+    except BaseException:
+        target.seek(start)
+        target.truncate()
+        raise
