@@ -144,14 +144,19 @@ def to_c3d(
     Integer storage keeps the Dataset's scales (POINT:SCALE, ``channel_scale`` and
     ``channel_offset``) where its values fit them: it tries them first, and if a value does not
     fit, writes again with scales chosen from the values' ranges.  The records are built and
-    checked first.  To a local path (a ``file://`` URL or a local OpenFile too) the data section
+    checked first.  A lazy or dask-backed Dataset is read a run of frames at a time (about
+    4 MB) as it is encoded, and its ranges, when the scales are fitted, in one pass before: its
+    memory stays bounded whatever its size (docs/writing.md, "Long recordings").  To a local
+    path (a ``file://`` URL or a local OpenFile too) the data section
     is then encoded piece by piece into a temporary file beside the target, which is flushed
     to the disk (``os.fsync``) and renamed over it, so a failure at any point leaves the path as
     it was; ``fsync=False`` skips the flush, which is most of the time of a write to a fast
     disk: for batches of files that can be written again, as a crash of the machine soon after
-    may then leave the file empty or incomplete.  To a file object or a URL the whole file is
-    encoded in memory first and written in one call (one upload for an object store, which
-    appears whole or not at all); see docs/remote.md §4.  Anything but a Dataset raises
+    may then leave the file empty or incomplete.  A file object that can seek, positioned at
+    its end, is written piece by piece too and cut back to where it was if the write fails; to
+    another file object or a URL the whole file is encoded in memory first and written in one
+    call (one upload for an object store, which appears whole or not at all); see
+    docs/remote.md §4.  Anything but a Dataset raises
     :class:`TypeError`, and a local folder that does not exist :class:`FileNotFoundError`
     naming it.  An existing file is replaced only with
     ``overwrite=True`` (without it, neither is a file created meanwhile by another writer, nor a
