@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import warnings
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
@@ -32,7 +33,7 @@ from ._records.header import BLOCK
 from ._records.sink import is_stream_target, write_target
 from ._records.source import local_path
 from ._records.writer import ENCODE_BYTES, FileRecords, encode_start, write_file
-from .error import C3DError
+from .error import C3DError, C3DWarning
 
 DIMS = {
     "points": ("frame", "point", "axis"),
@@ -166,7 +167,9 @@ class C3DWriter:
                     f"integer storage needs the scales before the frames come: the template has no {' or '.join(missing)} "
                     "(give point_scale= and channel_scale=, or a template with frames to fit them to)"
                 )
-        return records_from_dataset(template, processor=self.processor, storage=self.storage, fit_scales=has_frames)
+        with warnings.catch_warnings():  # about the template's own frames, which are not written
+            warnings.simplefilter("ignore", C3DWarning)
+            return records_from_dataset(template, processor=self.processor, storage=self.storage, fit_scales=has_frames)
 
     # -- frames ---------------------------------------------------------------------------
 
@@ -253,6 +256,9 @@ class C3DWriter:
         for name, array in arrays.items():
             if array.shape != shapes[name]:
                 raise C3DError(f"{name} has shape {array.shape}; {count} frames of this file need {shapes[name]}")
+        fills = {"points": np.float32(np.nan), "residuals": np.float32(0), "camera_masks": np.uint8(0)}
+        for name, shape in shapes.items():  # the others, as to_c3d fills a missing variable
+            arrays.setdefault(name, np.broadcast_to(fills.get(name, np.float32(0)), shape))
         frames = xr.Dataset({name: (DIMS[name], array) for name, array in arrays.items()})
         points_data, analog_values = frame_values(frames, storage=self.storage)
         self._write(points_data, analog_values, count)

@@ -29,7 +29,7 @@ from .rotation import RotationDescription
 from .source import ByteSource, MemoryBuffer, open_source
 
 LONG_FRAMES_MARK = 65535  # POINT:FRAMES value meaning "see LONG_FRAMES or TRIAL"
-FLOAT32_EXACT = 1 << 24  # float32 holds every whole number up to this one, not all beyond it
+FLOAT32_EXACT = 1 << 24  # float32 holds every whole number below this one; from it on, a count may be rounded
 
 
 @dataclass
@@ -81,7 +81,7 @@ class C3DFile:
         self.source = buffer
         self.name = name or buffer.name
         self._undeclared = False  # no frame count declared (POINT:FRAMES 0, header last < first)
-        self._long_frames_spacing = 0.0  # the float32 spacing of a LONG_FRAMES past 2^24 without TRIAL fields
+        self._rounded_long_frames = 0.0  # a LONG_FRAMES from 2^24 on without TRIAL fields (maybe rounded)
         self._buffer = buffer
         self.size = len(buffer)
         self.base = self._find_base()
@@ -483,8 +483,8 @@ class C3DFile:
                         self.errors,
                         f"{name}: POINT:LONG_FRAMES says {long_frames:g} frames, TRIAL fields {start}-{end}; using LONG_FRAMES",
                     )
-                elif long_frames > FLOAT32_EXACT:
-                    self._long_frames_spacing = float(np.spacing(np.float32(long_frames)))
+                elif long_frames >= FLOAT32_EXACT:
+                    self._rounded_long_frames = float(np.float32(long_frames))
                 return int(round(long_frames))
             if long_frames is not None:
                 report(
@@ -543,9 +543,9 @@ class C3DFile:
         available = max(self.size - data_offset, 0) // frame_bytes
         if self.count("POINT", "FRAMES") == LONG_FRAMES_MARK and declared == LONG_FRAMES_MARK and available > declared:
             return self._strip_padding(available, layout, data_offset)
-        if self._long_frames_spacing:  # LONG_FRAMES past 2^24 alone: the frames the data hold, within its rounding
+        if self._rounded_long_frames:  # LONG_FRAMES from 2^24 on alone: the frames the data hold, if it rounds them
             found = self._strip_padding(available, layout, data_offset)
-            if abs(found - declared) <= self._long_frames_spacing / 2:
+            if float(np.float32(found)) == self._rounded_long_frames:
                 return found
         if self._undeclared and available > 0:
             found = self._strip_padding(available, layout, data_offset)
