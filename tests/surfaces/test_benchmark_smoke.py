@@ -57,3 +57,21 @@ def test_remote_benchmark_smoke_run(tmp_path: Path) -> None:
     assert "fetched/needed" in result.stdout and "time / local" in result.stdout
     report = json.loads((tmp_path / "remote.json").read_text())
     assert report["http"]["full"]["fetched"] >= report["needed"]["full"]
+
+
+def test_scale_benchmark_smoke_run(tmp_path: Path) -> None:
+    """benchmarks/scale.py runs at its smoke sizes: every rewrite equals its source and the
+    frame count past 65535 reads back exact (the script exits 1 otherwise); the files are removed."""
+    work = tmp_path / "work"
+    result = subprocess.run(
+        [sys.executable, str(SCRIPT.with_name("scale.py")), "--smoke", "--out", str(tmp_path), "--work", str(work)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-4000:]
+    for row in ("generate with C3DWriter", "rewrite lazy", "rewrite dask", "frames written, read back"):
+        assert row in result.stdout, row
+    report = json.loads((tmp_path / "scale.json").read_text())
+    assert report["rewrite_lazy"]["equal"] and report["rewrite_dask"]["equal"] and report["long"]["equal"]
+    assert list(work.glob("*.c3d")) == []
