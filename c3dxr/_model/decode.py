@@ -35,6 +35,7 @@ from .attributes import (
 from .layout import HEADER_ATTR, LAYOUT_ATTR, dump_layout
 from .lazy import FrameSource, lazy_variable
 from .rotation import rotation_variables
+from .words import SOURCE_ENCODING
 
 
 def _fit(values: list[Any], count: int, fill: Any) -> list[Any]:
@@ -127,6 +128,9 @@ class _Builder:
             "camera_masks": lazy_variable(source, "camera_masks"),
             "analogs": lazy_variable(source, "analogs"),
         }
+        origin = getattr(source.origin, "path", None)  # a local file: a float rewrite keeps its words
+        if origin is not None and d.layout.is_float:
+            data_vars["analogs"].encoding[SOURCE_ENCODING] = str(origin)
         baseline = self._channel_baseline(data_vars["analogs"], d.first_frame, n_frames)
         if baseline is not None:
             coords["channel_baseline"] = baseline

@@ -39,6 +39,7 @@ from .attributes import (
 )
 from .layout import DEFAULT_SECTION, HEADER_ATTR, LAYOUT_ATTR, check_whole, load_layout
 from .pieces import FramePieces, ValueRanges, held_in_memory
+from .words import source_words
 
 SPLIT = 255  # entries per LABELS, LABELS2, … (docs/format.md §7.1)
 INT16_FIT = 32000  # |stored| aimed at when a scale is chosen (docs/format.md §6.2)
@@ -533,6 +534,7 @@ class _Encoder:
 
         rotations = self._rotations()
         layout = FrameLayout(self.processor, self.is_float, self.n_points, self.n_sub, self.n_channels, unsigned)
+        factor = (analog_scale * gen_scale).astype(np.float32)  # as encode_analogs divides
         section = self.section.section(**self.layout["section"])
         return FileRecords(
             header=self._header(first, last, scale, rate),
@@ -546,6 +548,7 @@ class _Encoder:
             analog_offset=analog_offset,
             gen_scale=gen_scale,
             rotations=rotations,
+            source_analogs=source_words(ds, layout, factor, analog_offset),
         )
 
     def _point_types(self, labels: list[str]) -> None:

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..error import C3DError
 from . import threads
-from .frames import FrameLayout, PointData, StoredRangeError, encode_analogs, encode_points
+from .frames import FrameLayout, PointData, StoredRangeError, decode_analogs, encode_analogs, encode_points
 from .header import BLOCK, Header, encode_header
 from .parameter import CHAR, INT, NUMBER_DTYPES, ParameterSection, encode_parameters, fits_type, stored_number
 from .processor import Processor
@@ -45,6 +45,9 @@ class FileRecords:
     gen_scale: float
     rotations: np.ndarray | None = None  # stored ROTATION words (frame, subsample, segment, 17)
     scales_fitted: bool = True  # the integer scales were checked against the values' ranges
+    # float storage: the source file's stored analog words of frames start:stop (None where it
+    # has none), kept wherever they decode to the very value written
+    source_analogs: Callable[[int, int], np.ndarray | None] | None = None
 
 
 class ScaleMisfit(C3DError):
@@ -113,9 +116,9 @@ def _data_pieces(records: FileRecords) -> Iterator[memoryview]:
     starts = range(0, frame_count, step)
     buffers = [np.zeros(min(step, frame_count), dtype=layout.dtype) for _ in starts[:2]]
 
-    def encode(values: tuple[PointData, np.ndarray], there: slice, piece: np.ndarray) -> None:
+    def encode(values: tuple[PointData, np.ndarray, np.ndarray | None], there: slice, piece: np.ndarray) -> None:
         """Frames ``there`` of a piece's values into ``piece``."""
-        taken, analogs = values
+        taken, analogs, stored = values
         encode_points(
             PointData(taken.points[there], taken.residuals[there], taken.camera_masks[there]),
             layout,
@@ -130,6 +133,8 @@ def _data_pieces(records: FileRecords) -> Iterator[memoryview]:
             records.gen_scale,
             out=piece["analogs"],
         )
+        if stored is not None:
+            _keep_stored(stored[there], analogs[there], records, piece["analogs"])
 
     def begin(k: int) -> tuple[np.ndarray, Callable[[], None]]:
         """Start encoding piece ``k``: its buffer, and the function that waits for it."""
@@ -139,6 +144,7 @@ def _data_pieces(records: FileRecords) -> Iterator[memoryview]:
         values = (
             PointData(points.points[there], points.residuals[there], points.camera_masks[there]),
             records.analogs[there],
+            records.source_analogs(start, stop) if records.source_analogs is not None else None,
         )
         part = -(-(stop - start) // threads.THREADS)  # frames each thread encodes
 
@@ -165,6 +171,19 @@ def _data_pieces(records: FileRecords) -> Iterator[memoryview]:
         if following is not None:
             with contextlib.suppress(Exception):
                 following[1]()
+
+
+def _keep_stored(stored: np.ndarray, values: np.ndarray, records: FileRecords, out: np.ndarray) -> None:
+    """Put the source's stored analog words into ``out`` wherever they decode to exactly the
+    values written (bit for bit for float32 values: the same NaN, the same zero's sign)."""
+    layout = records.layout
+    decoded = decode_analogs(stored, layout, records.analog_scale, records.analog_offset, records.gen_scale)
+    values = np.asarray(values)
+    if values.dtype == np.float32:
+        same = decoded.view(np.uint32) == values.view(np.uint32)
+    else:
+        same = (decoded == values) & (np.signbit(decoded) == np.signbit(values)) | np.isnan(decoded) & np.isnan(values)
+    np.copyto(out, stored, where=same)
 
 
 def _point(group: str, name: str, section: ParameterSection, block: int) -> bool:
