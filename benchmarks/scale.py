@@ -15,7 +15,10 @@
 
 Every step runs in its own child process, which reports its peak resident memory (VmHWM, so
 the pages of the memory-mapped source count too) and its memory after the imports; the
-figure that matters is the difference, the memory the step itself added.  ``--smoke`` shrinks
+figure that matters is the difference, the memory the step itself added.  For the rewrites it
+also reports the peak over the memory once the Dataset is open (its frame and time
+coordinates, about 40 bytes a frame, are in memory before the write begins): what the writing
+itself added.  ``--smoke`` shrinks
 the big file to 20 000 frames and the long one to 70 000 frames (past 65535: LONG_FRAMES and
 TRIAL fields), so that the run takes seconds; the test suite runs it that way.  The files go
 into ``--work`` (default: a temporary folder) and are removed at the end.
@@ -72,11 +75,15 @@ def generate(path: Path, frames: int) -> None:
             )
 
 
-def rewrite(path: Path, target: Path, how: str) -> None:
+def rewrite(path: Path, target: Path, how: str) -> dict[str, object]:
+    """Rewrite ``path`` from the lazy or dask-backed Dataset; the RSS once it is open (its
+    frame and time coordinates and their indexes are in memory: 40 bytes a frame or so)."""
     import c3dxr
 
     ds = c3dxr.open_dataset(path, chunks={} if how == "dask" else None)
+    opened = status("VmRSS")
     c3dxr.to_c3d(ds, target)
+    return {"opened": opened}
 
 
 def long_count(path: Path, frames: int) -> dict[str, object]:
@@ -117,7 +124,7 @@ def child(step: str, args: list[str]) -> dict[str, object]:
     if step == "generate":
         generate(Path(args[0]), int(args[1]))
     elif step == "rewrite":
-        rewrite(Path(args[0]), Path(args[1]), args[2])
+        result = rewrite(Path(args[0]), Path(args[1]), args[2])
     elif step == "long":
         result = long_count(Path(args[0]), int(args[1]))
     result.update(seconds=time.perf_counter() - started, baseline=baseline, peak=status("VmHWM"))
@@ -187,11 +194,12 @@ def main(argv: list[str] | None = None) -> int:
             shutil.rmtree(work, ignore_errors=True)
 
     print(f"big file: {big_frames} frames, {size / 1e9:.3f} GB ({size} bytes)")
-    print(f"{'measure':<40} {'seconds':>9} {'peak memory MB':>15} {'added MB':>9} {'right':>6}")
+    print(f"{'measure':<40} {'seconds':>9} {'peak memory MB':>15} {'added MB':>9} {'over open MB':>13} {'right':>6}")
     for name, figures, right in rows:
         peak, baseline = int(figures["peak"]), int(figures["baseline"])  # type: ignore[call-overload]
+        opened = f"{(peak - int(figures['opened'])) / 1e6:13.1f}" if "opened" in figures else f"{'':>13}"  # type: ignore[call-overload]
         print(
-            f"{name:<40} {float(figures['seconds']):9.2f} {peak / 1e6:15.1f} {(peak - baseline) / 1e6:9.1f} {str(bool(right)):>6}"  # type: ignore[arg-type]
+            f"{name:<40} {float(figures['seconds']):9.2f} {peak / 1e6:15.1f} {(peak - baseline) / 1e6:9.1f} {opened} {str(bool(right)):>6}"  # type: ignore[arg-type]
         )
     long = report["long"]
     print(

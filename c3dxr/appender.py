@@ -18,7 +18,7 @@ from __future__ import annotations
 import os
 import tempfile
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -28,11 +28,12 @@ from xarray.backends import BackendArray
 from xarray.core import indexing
 
 from ._model.encode import STREAMED, Scales, frame_values, records_from_dataset
+from ._model.words import source_words
 from ._records.frames import PointData, encode_analogs, encode_points
 from ._records.header import BLOCK
 from ._records.sink import is_stream_target, write_target
 from ._records.source import local_path
-from ._records.writer import ENCODE_BYTES, FileRecords, encode_start, write_file
+from ._records.writer import ENCODE_BYTES, FileRecords, encode_start, keep_source_words, write_file
 from .error import C3DError, C3DWarning
 
 DIMS = {
@@ -213,7 +214,8 @@ class C3DWriter:
                     f"appended frames are numbered {numbers[0]}..{numbers[-1]}; the file's next frames are {expected[0]}..{expected[-1]}"
                 )
         points, analogs = frame_values(frames, storage=self.storage)
-        self._write(points, analogs, count)
+        factor = (self.scales.analog * self.gen_scale).astype(np.float32)
+        self._write(points, analogs, count, source_words(frames, self.layout, factor, self.scales.offset))
 
     def append_arrays(
         self,
@@ -263,8 +265,15 @@ class C3DWriter:
         points_data, analog_values = frame_values(frames, storage=self.storage)
         self._write(points_data, analog_values, count)
 
-    def _write(self, points: PointData, analogs: Any, count: int) -> None:
-        """Encode ``count`` frames into the temporary file, ENCODE_BYTES at a time."""
+    def _write(
+        self,
+        points: PointData,
+        analogs: Any,
+        count: int,
+        stored: Callable[[int, int], np.ndarray | None] | None = None,
+    ) -> None:
+        """Encode ``count`` frames into the temporary file, ENCODE_BYTES at a time, keeping the
+        ``stored`` words of a float-storage source where they decode to the values (as to_c3d)."""
         if self._spool is None:
             raise C3DError("this C3DWriter is closed")
         if self.first_frame is None and count:
@@ -276,16 +285,28 @@ class C3DWriter:
                 there = slice(start, min(start + step, count))
                 piece = buffer[: there.stop - start]
                 taken = PointData(points.points[there], points.residuals[there], points.camera_masks[there])
+                samples = analogs[there]  # read once (a lazy source decodes them)
                 try:
                     encode_points(taken, self.layout, self.scales.point, out=piece["points"])
                     encode_analogs(
-                        analogs[there],
+                        samples,
                         self.layout,
                         self.scales.analog,
                         self.scales.offset,
                         self.gen_scale,
                         out=piece["analogs"],
                     )
+                    words = stored(there.start, there.stop) if stored is not None else None
+                    if words is not None:
+                        keep_source_words(
+                            words,
+                            samples,
+                            self.layout,
+                            self.scales.analog,
+                            self.scales.offset,
+                            self.gen_scale,
+                            piece["analogs"],
+                        )
                 except ValueError as exc:
                     raise C3DError(f"frames {self.frames + start + 1}-{self.frames + there.stop}: {exc}") from exc
                 self._spool.write(piece.view(np.uint8).data)

@@ -134,7 +134,15 @@ def _data_pieces(records: FileRecords) -> Iterator[memoryview]:
             out=piece["analogs"],
         )
         if stored is not None:
-            _keep_stored(stored[there], analogs[there], records, piece["analogs"])
+            keep_source_words(
+                stored[there],
+                analogs[there],
+                layout,
+                records.analog_scale,
+                records.analog_offset,
+                records.gen_scale,
+                piece["analogs"],
+            )
 
     def begin(k: int) -> tuple[np.ndarray, Callable[[], None]]:
         """Start encoding piece ``k``: its buffer, and the function that waits for it."""
@@ -173,11 +181,19 @@ def _data_pieces(records: FileRecords) -> Iterator[memoryview]:
                 following[1]()
 
 
-def _keep_stored(stored: np.ndarray, values: np.ndarray, records: FileRecords, out: np.ndarray) -> None:
-    """Put the source's stored analog words into ``out`` wherever they decode to exactly the
-    values written (bit for bit for float32 values: the same NaN, the same zero's sign)."""
-    layout = records.layout
-    decoded = decode_analogs(stored, layout, records.analog_scale, records.analog_offset, records.gen_scale)
+def keep_source_words(
+    stored: np.ndarray,
+    values: np.ndarray,
+    layout: FrameLayout,
+    scale: np.ndarray,
+    offset: np.ndarray,
+    gen_scale: float,
+    out: np.ndarray,
+) -> None:
+    """Put a source's stored analog words into ``out`` (the encoded words of ``values``)
+    wherever they decode to exactly the values written (bit for bit for float32 values: the
+    same NaN, the same zero's sign)."""
+    decoded = decode_analogs(stored, layout, scale, offset, gen_scale)
     values = np.asarray(values)
     if values.dtype == np.float32:
         same = decoded.view(np.uint32) == values.view(np.uint32)
