@@ -16,9 +16,8 @@
 Every step runs in its own child process, which reports its peak resident memory (VmHWM, so
 the pages of the memory-mapped source count too) and its memory after the imports; the
 figure that matters is the difference, the memory the step itself added.  For the rewrites it
-also reports the peak over the memory once the Dataset is open (its frame and time
-coordinates, about 40 bytes a frame, are in memory before the write begins): what the writing
-itself added.  ``--smoke`` shrinks
+also reports the peak over the memory once the Dataset is open (its time coordinate, 8 bytes
+a frame, is in memory before the write begins): what the writing itself added.  ``--smoke`` shrinks
 the big file to 20 000 frames and the long one to 70 000 frames (past 65535: LONG_FRAMES and
 TRIAL fields), so that the run takes seconds; the test suite runs it that way.  The files go
 into ``--work`` (default: a temporary folder) and are removed at the end.
@@ -77,7 +76,7 @@ def generate(path: Path, frames: int) -> None:
 
 def rewrite(path: Path, target: Path, how: str) -> dict[str, object]:
     """Rewrite ``path`` from the lazy or dask-backed Dataset; the RSS once it is open (its
-    frame and time coordinates and their indexes are in memory: 40 bytes a frame or so)."""
+    time coordinate, 8 bytes a frame, is in memory before the write begins)."""
     import c3dxr
 
     ds = c3dxr.open_dataset(path, chunks={} if how == "dask" else None)

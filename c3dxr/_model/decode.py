@@ -128,9 +128,9 @@ class _Builder:
             "camera_masks": lazy_variable(source, "camera_masks"),
             "analogs": lazy_variable(source, "analogs"),
         }
-        origin = getattr(source.origin, "path", None)  # a local file: a float rewrite keeps its words
-        if origin is not None and d.layout.is_float:
-            data_vars["analogs"].encoding[SOURCE_ENCODING] = str(origin)
+        source_path = getattr(source.origin, "path", None)  # a local file: a float rewrite keeps its words
+        if source_path is not None and d.layout.is_float:
+            data_vars["analogs"].encoding[SOURCE_ENCODING] = str(source_path)
         baseline = self._channel_baseline(data_vars["analogs"], d.first_frame, n_frames)
         if baseline is not None:
             coords["channel_baseline"] = baseline
