@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
+import pandas as pd
 import xarray as xr
 from xarray.backends import BackendArray
 from xarray.core import indexing
@@ -368,11 +369,12 @@ class C3DWriter:
         never read): what the parameters and header are made from."""
         ds = self.template.drop_vars([name for name, v in self.template.variables.items() if "frame" in v.dims])
         first = self.first_frame if self.first_frame is not None else self._first_number()
-        frames = np.arange(first, first + self.frames, dtype=np.int64)
+        frames = pd.RangeIndex(first, first + self.frames, name="frame")  # no array of every number
         coords: dict[str, Any] = {"frame": frames}
         if "time" in self.template.coords and self.template.sizes.get("frame", 0) >= 2:
             rate = 1.0 / float(np.median(np.diff(self.template["time"].values.astype(np.float64))))
-            coords["time"] = ("frame", (frames - first) / rate + float(self.template["time"].values[0]))
+            times = (np.arange(self.frames, dtype=np.float64)) / rate + float(self.template["time"].values[0])
+            coords["time"] = ("frame", times)
         ds = ds.assign_coords(coords)
         shapes = {
             "frame": self.frames,

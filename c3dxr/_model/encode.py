@@ -19,6 +19,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+import pandas as pd
 import xarray as xr
 
 from .._records.frames import FrameLayout, PointData
@@ -616,13 +617,13 @@ class _Encoder:
         descending, repeated or unevenly spaced frame numbers are refused."""
         if "frame" not in self.ds.coords or not self.n_frames:
             return 1, 1
-        numbers = np.asarray(self.ds["frame"].values)
-        if numbers.dtype.kind not in "iu":
-            raise C3DError(f"frame numbers must be whole numbers, not {numbers.dtype}")
-        first = int(numbers[0])
+        variable = self.ds.variables["frame"]
+        if variable.dtype.kind not in "iu":
+            raise C3DError(f"frame numbers must be whole numbers, not {variable.dtype}")
+        first = int(variable[0].values)
         if first < 0:
             raise C3DError(f"frame numbers start at {first}; C3D frame numbers are not negative")
-        steps = np.unique(np.diff(numbers))
+        steps = _steps(self.ds)
         if len(steps) > 1 or len(steps) and steps[0] <= 0:
             raise C3DError(
                 "frame numbers must ascend by a constant step (a file's frames are evenly spaced, in "
@@ -749,6 +750,19 @@ class _Encoder:
 def _floating(values: np.ndarray) -> np.ndarray:
     """Values as floats, keeping their precision (float32 stays float32, integers become float64)."""
     return values if values.dtype.kind == "f" else values.astype(np.float64)
+
+
+def _steps(ds: xr.Dataset, run: int = 1 << 20) -> np.ndarray:
+    """The distinct steps between consecutive frame numbers, sorted: a range index's own
+    step, else worked out ``run`` numbers at a time (no array of differences of every frame)."""
+    index = ds.indexes.get("frame")
+    if isinstance(index, pd.RangeIndex):
+        return np.array([index.step] if len(index) > 1 else [], np.int64)
+    numbers = np.asarray(ds.variables["frame"].values)
+    found: set[int] = set()
+    for start in range(0, max(len(numbers) - 1, 0), run):
+        found.update(np.unique(np.diff(numbers[start : start + run + 1])).tolist())
+    return np.array(sorted(found), np.int64)
 
 
 def _camera_masks(masks: np.ndarray) -> np.ndarray:

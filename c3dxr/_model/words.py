@@ -77,8 +77,8 @@ def source_words(
     if "frame" not in ds.coords or not ds.sizes["frame"]:
         source.close()
         return None
-    numbers = np.asarray(ds["frame"].values)
-    step = int(numbers[1] - numbers[0]) if len(numbers) >= 2 else 1  # constant: frame_numbers checked it
+    numbers = np.asarray(ds.variables["frame"][:2].values)  # the first two: the step is constant (checked)
+    step = int(numbers[1] - numbers[0]) if len(numbers) >= 2 else 1
     origin = int(numbers[0]) - d.first_frame  # the source's position of the first frame written
 
     def words(start: int, stop: int) -> np.ndarray | None:
