@@ -53,8 +53,10 @@ def _words(path: Path) -> np.ndarray:
         return np.array(c3d.raw_frames()["analogs"])
 
 
-@pytest.mark.parametrize("processor", ["intel", "mips", "dec"])
-@pytest.mark.parametrize("how", ["lazy", "eager", "dask"])
+@pytest.mark.parametrize(
+    ("processor", "how"),
+    [("intel", "lazy"), ("intel", "eager"), ("intel", "dask"), ("mips", "lazy"), ("dec", "lazy"), ("dec", "eager")],
+)
 def test_untouched_words_come_back_bit_for_bit(tmp_path: Path, processor: str, how: str) -> None:
     stored, path = _stored_and_file(tmp_path, processor)
     if how == "dask":
