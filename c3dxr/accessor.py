@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ._model.layout import layout_records
+from ._model.layout import attribute_strings, layout_records
 from .error import C3DError, ErrorPolicy
 
 
@@ -99,7 +99,8 @@ class C3DAccessor:
         -------
         numpy.ndarray, str or list of str
             Numbers as an array of the stored dimensions (Fortran order, e.g. FORCE_PLATFORM:CORNERS
-            as (3, 4, USED)); strings as stored.
+            as (3, 4, USED)); one string as a ``str``, an array of strings (EVENT_CONTEXT:LABELS,
+            held by the attribute as lines of one ``str``) as a list.
 
         Raises
         ------
@@ -112,9 +113,9 @@ class C3DAccessor:
         if key not in self._ds.attrs:
             raise KeyError(f"no parameter attribute {key!r}")
         value = self._ds.attrs[key]
-        if isinstance(value, (str, list)):
-            return value
         entry = next((r for r in self._layout() if r.get("attribute") == key), None)
+        if isinstance(value, (str, list)):  # an array of strings (stored rank 2 or more) as a list
+            return attribute_strings(value) if isinstance(value, list) or (entry and len(entry["dims"]) >= 2) else value
         dims = tuple(entry["dims"]) if entry else np.shape(value)
         array = np.asarray(value)
         if array.size != int(np.prod(dims, dtype=np.int64)):

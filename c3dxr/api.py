@@ -195,27 +195,34 @@ NETCDF3_FORMATS = ("NETCDF3_64BIT", "NETCDF3_CLASSIC")
 
 
 def netcdf3_obstacle(ds: xr.Dataset) -> str | None:
-    """What in ``ds`` netCDF3 (xarray's scipy engine) cannot store, or None.
+    """What in ``ds`` netCDF-3 (xarray's scipy engine, or a ``NETCDF3_*`` format) cannot store, or None.
 
-    netCDF3 attributes are one string or a 1-D array of signed numbers: a list of strings
-    (POINT:LABELS beyond the coordinates, EVENT_CONTEXT:LABELS, …) and the unsigned 16-bit
-    counts of ``ds.attrs`` have no netCDF3 form."""
+    The attributes of :func:`open_dataset` are netCDF-3 types (one string, signed numbers; its
+    uint8 and int64 variables are written as int8 and int32, and read back so).  What is left: a dimension of
+    length 0 (a file without events, analog channels, ...), which netCDF-3 has no way to say
+    (length 0 marks its one unlimited dimension: scipy then writes a file it cannot read back),
+    and what a user may add: a list of strings or an unsigned or 64-bit number above the
+    signed 32-bit range in an attribute."""
     import numpy as np
 
+    empty = [str(name) for name, size in ds.sizes.items() if size == 0]
+    if empty:
+        return f"the dimension{'s' if len(empty) > 1 else ''} {', '.join(empty)} {'have' if len(empty) > 1 else 'has'} length 0"
     holders = [("the Dataset", ds.attrs)] + [(f"variable {name}", v.attrs) for name, v in ds.variables.items()]
     for where, attrs in holders:
         for key, value in attrs.items():
             if isinstance(value, (list, tuple)) and any(isinstance(v, str) for v in value):
                 return f"attribute {key!r} of {where} is a list of strings"
-            if isinstance(value, (np.ndarray, np.generic)) and value.dtype.kind == "u":
-                return f"attribute {key!r} of {where} is unsigned ({value.dtype})"
+            if isinstance(value, (np.ndarray, np.generic)) and value.dtype.kind in "iu" and value.size:
+                if value.max() > np.iinfo(np.int32).max or value.min() < np.iinfo(np.int32).min:
+                    return f"attribute {key!r} of {where} holds {value.dtype} values outside the signed 32-bit range"
     return None
 
 
 def to_netcdf(
     ds: xr.Dataset, path: str | os.PathLike[str], *, engine: str | None = None, format: str | None = None
 ) -> None:
-    """Write a Dataset of c3dxr as netCDF-4 (C3D -> netCDF -> C3D loses nothing).
+    """Write a Dataset of c3dxr as netCDF (C3D -> netCDF -> C3D loses nothing).
 
     Parameters
     ----------
@@ -226,16 +233,18 @@ def to_netcdf(
     engine, format
         As for :meth:`xarray.Dataset.to_netcdf`.
 
-    ``engine`` defaults to ``"h5netcdf"``, installed with c3dxr (netCDF-4 holds every attribute
-    c3dxr makes: lists of strings, unsigned counts).  netCDF3 (``engine="scipy"``, or a
-    ``NETCDF3_*`` ``format``) cannot: then, unless the Dataset has none of those, this raises
-    :class:`~c3dxr.C3DError` saying which attribute and what to use instead, where xarray
-    would fail with a bare ``KeyError`` from scipy.
+    ``engine`` defaults to ``"h5netcdf"``, installed with c3dxr: netCDF-4 holds every Dataset
+    c3dxr makes.  A Dataset of :func:`open_dataset` writes through ``ds.to_netcdf`` with any
+    engine (h5netcdf, netcdf4, scipy) and reads back identical, except that netCDF-3
+    (``engine="scipy"``, or a ``NETCDF3_*`` ``format``) has no dimension of length 0, which
+    most files have (no events, no header events, no analog channels): this function then
+    raises :class:`~c3dxr.C3DError` saying which and what to use instead, where xarray's scipy
+    engine writes a file it cannot read back.
 
     Raises
     ------
     C3DError
-        netCDF3 asked for, and an attribute it cannot hold.
+        netCDF-3 asked for, and something it cannot hold (see :func:`netcdf3_obstacle`).
     """
     from .error import C3DError
 
@@ -244,7 +253,7 @@ def to_netcdf(
         obstacle = netcdf3_obstacle(ds)
         if obstacle is not None:
             raise C3DError(
-                f"netCDF3 (engine {engine!r}) cannot store this Dataset: {obstacle}. Write netCDF-4 with "
+                f"netCDF-3 (engine {engine!r}) cannot store this Dataset: {obstacle}. Write netCDF-4 with "
                 'engine="h5netcdf" (installed with c3dxr; pip install "c3dxr" or pip install h5netcdf) or "netcdf4"'
             )
     ds.to_netcdf(path, engine=engine, format=format)  # type: ignore[call-overload]

@@ -28,6 +28,7 @@ import numpy as np
 import xarray as xr
 
 from . import __version__
+from ._model.layout import attribute_strings
 from ._records.parameter import CHAR, TYPE_NAMES, Group, Parameter
 from ._records.reader import C3DFile
 from ._records.source import is_url
@@ -115,12 +116,6 @@ def _open(path: Input, *, load: bool = False) -> tuple[xr.Dataset, list[str]]:
 # -- info -------------------------------------------------------------------------------------
 
 
-def _strings(value: Any) -> list[str]:
-    if value is None:
-        return []
-    return [str(v).strip() for v in (value if isinstance(value, list) else [value])]
-
-
 def _rate(ds: xr.Dataset, rate: Callable[[xr.Dataset], float]) -> float | None:
     try:
         return rate(ds)
@@ -129,7 +124,7 @@ def _rate(ds: xr.Dataset, rate: Callable[[xr.Dataset], float]) -> float | None:
 
 
 def _vendor(ds: xr.Dataset) -> dict[str, str]:
-    vendor = {key.lower(): " ".join(_strings(ds.attrs.get(f"MANUFACTURER:{key}"))) for key in ("COMPANY", "SOFTWARE")}
+    vendor = {key.lower(): " ".join(s.strip() for s in attribute_strings(ds.attrs.get(f"MANUFACTURER:{key}"))) for key in ("COMPANY", "SOFTWARE")}
     return {k: v for k, v in vendor.items() if v}
 
 

@@ -1,7 +1,7 @@
 """The attribute forms shared by decoding and encoding: how a parameter value looks in
 ``ds.attrs`` and how index labels are made unique.
 
-Model layer; imports numpy, the record layer's :mod:`~c3dxr._records.parameter` and :mod:`c3dxr.error`.
+Model layer; imports numpy, the record layer's :mod:`~c3dxr._records.parameter`, :mod:`.layout` and :mod:`c3dxr.error`.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import numpy as np
 
 from .._records.parameter import BYTE, CHAR, FLOAT, INT, TYPE_NAMES, Parameter
 from ..error import C3DError
+from .layout import attribute_strings
 
 # Vicon's lists of which points are model outputs: POINT:<list> -> (point_type, POINT:<units>)
 POINT_TYPES = {
@@ -41,23 +42,26 @@ UNSIGNED_PARAMETERS = {
 
 
 def attribute_value(param: Parameter, unsigned: bool = False) -> Any:
-    """A parameter's value in the form netCDF stores and gives back unchanged.
+    """A parameter's value in a form every netCDF engine stores and gives back unchanged
+    (netCDF-3 too: one string, or a 1-D array of signed numbers).
 
-    Char arrays become one ``str`` (one string, or none: ``""``) or a list of ``str``, with
-    trailing blanks and NULs removed.  Numbers become a numpy scalar when there is one element
-    and a 1-D array (Fortran order) otherwise, of dtype int8 (byte), int16 or uint16 (int) or
-    float32 (float).  The dimensions needed to rebuild the array are in ``c3d_parameters``.
+    Char arrays become one ``str`` with trailing blanks and NULs removed: one string, none
+    (``""``), or several separated by newlines (``"Left\nRight\nGeneral"``).  Only an array
+    of strings that themselves hold a newline stays a list of ``str`` (netCDF-4 only).  Numbers become a
+    numpy scalar when there is one element and a 1-D array (Fortran order) otherwise, of dtype
+    int8 (byte), int16 or, for the unsigned counts, int32 (int), or float32 (float).  The
+    dimensions needed to rebuild the array are in ``c3d_parameters``.
     """
     if param.type == CHAR:
         strings = [s.replace("\x00", "") for s in param.strings()]
-        if len(strings) <= 1:
-            return strings[0] if strings else ""
-        return strings
+        if len(param.dims) >= 2 and any("\n" in s for s in strings):
+            return strings  # newlines of their own: joined, they would read back as more strings
+        return "\n".join(strings)
     flat = param.numbers()
     if param.type == INT:
         flat = flat.astype(np.int16)
         if unsigned:
-            flat = flat.view(np.uint16)
+            flat = flat.view(np.uint16).astype(np.int32)
     elif param.type == BYTE:
         flat = flat.astype(np.int8)
     else:
@@ -90,8 +94,7 @@ def label_prefixes(uses_prefixes: Any, prefixes: Any) -> list[str]:
     SUBJECTS:USES_PREFIXES is non-zero; [] otherwise."""
     if uses_prefixes is None or not np.size(uses_prefixes) or not np.ravel(uses_prefixes)[0]:
         return []
-    items = [prefixes] if isinstance(prefixes, str) else list(prefixes) if prefixes is not None else []
-    return [str(p) for p in items if str(p)]
+    return [p for p in attribute_strings(prefixes) if p]
 
 
 def split_prefix(label: str, prefixes: list[str]) -> tuple[int, str]:
@@ -189,7 +192,9 @@ def parameter_from_attribute(
     type_ = layout["type"] if layout else infer_type(value)
     dims = tuple(layout["dims"]) if layout else None
     if type_ == CHAR:
-        if isinstance(value, str):
+        if isinstance(value, str) and dims is not None and len(dims) >= 2:  # an array of strings
+            strings = value.split("\n") if value or int(np.prod(dims[1:], dtype=np.int64)) else []
+        elif isinstance(value, str):
             strings = [value] if value or not dims or int(np.prod(dims[1:], dtype=np.int64)) else []
         elif isinstance(value, (list, tuple, np.ndarray)) and all(isinstance(s, str) for s in value):
             strings = [str(s) for s in value]

@@ -7,7 +7,7 @@ of truth.  The attribute ``c3d_parameters`` (JSON) records every group and param
 order with its type, dimensions, lock flag and description, and which attribute or coordinate
 holds its value, so that the encoder can rebuild the section.
 
-Model layer; imports numpy, pandas, xarray, the record layer and the other model modules.
+Model layer; imports numpy, pandas, xarray (and its backend API), the record layer and the other model modules.
 """
 
 from __future__ import annotations
@@ -19,6 +19,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import xarray as xr
+from xarray.backends import BackendArray
+from xarray.core import indexing
 
 from .._records.header import EVENT_SLOTS
 from .._records.parameter import CHAR, Group, decode_text
@@ -44,6 +46,25 @@ def _fit(values: list[Any], count: int, fill: Any) -> list[Any]:
 
 def _string_coord(values: list[str]) -> np.ndarray:
     return np.array(values, dtype=str)
+
+
+class ChannelMeans(BackendArray):
+    """Each channel's mean over the frames of a lazy (frame, subsample, channel) Variable,
+    worked out (as float64) when first indexed."""
+
+    def __init__(self, analogs: xr.Variable) -> None:
+        self.analogs = analogs
+        self.shape = (analogs.shape[2],)
+        self.dtype = np.dtype(np.float64)
+        self._means: np.ndarray | None = None
+
+    def __getitem__(self, key: indexing.ExplicitIndexer) -> np.ndarray:
+        return indexing.explicit_indexing_adapter(key, self.shape, indexing.IndexingSupport.BASIC, self._index)
+
+    def _index(self, key: tuple[Any, ...]) -> np.ndarray:
+        if self._means is None:
+            self._means = np.asarray(self.analogs.values, np.float64).mean(axis=(0, 1))
+        return self._means[key]
 
 
 class _Builder:
@@ -194,17 +215,20 @@ class _Builder:
 
     def _channel_baseline(self, analogs: xr.Variable, first_frame: int, n_frames: int) -> Any:
         """``channel_baseline`` (channel): each channel's mean over the FORCE_PLATFORM:ZERO
-        frames, read at open (those frames only), with the frame numbers they span as the
-        ``frames`` attribute and the ZERO value read as ``zero``.  The force-platform baseline is a property of the recording: held
-        by a coordinate, it survives any selection of frames (docs/analysis.md).  None without
-        a usable ZERO range [first, last] (1-based positions in the file; first 0 means 1)."""
+        frames, with the frame numbers they span as the ``frames`` attribute and the ZERO value
+        read as ``zero``.  Lazy like the data variables: opening reads no frame; the ZERO frames
+        (those alone) are read when the coordinate's values are first asked for (by
+        ``ds.c3d.platforms()``, ``.load()``, ...).  The force-platform baseline is a property
+        of the recording: held by a coordinate, it survives any selection of frames
+        (docs/analysis.md).  None without a usable ZERO range [first, last] (1-based positions
+        in the file; first 0 means 1)."""
         zero = self.c3d.numbers("FORCE_PLATFORM", "ZERO")
         if zero.size < 2 or analogs.shape[2] == 0 or not np.isfinite(zero[:2]).all():
             return None
         first, last = max(int(zero[0]), 1), min(int(zero[1]), n_frames)
         if last < first:
             return None
-        means = np.asarray(analogs[first - 1 : last].values, np.float64).mean(axis=(0, 1))
+        means = indexing.LazilyIndexedArray(ChannelMeans(analogs[first - 1 : last]))
         frames = np.array([first_frame + first - 1, first_frame + last - 1], np.int64)
         attrs = {
             "frames": frames,

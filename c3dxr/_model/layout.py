@@ -17,7 +17,7 @@ parameter in file order, a parameter saying where the Dataset holds its value: a
 ``version`` key existed are version 1.  This module is the only one that writes or parses the
 JSON; it imports the standard library and :mod:`c3dxr.error` only, so the accessor and the
 analysis modules can use it (and the name of the ``c3d_header`` attribute, ``HEADER_ATTR``)
-without importing the record layer.
+without importing the record layer; :func:`attribute_strings` reads a text attribute's strings.
 """
 
 from __future__ import annotations
@@ -104,6 +104,30 @@ def layout_records(attrs: Mapping[str, Any]) -> list[dict[str, Any]]:
     """
     layout = load_layout(attrs)
     return [] if layout is None else layout["records"]
+
+
+def attribute_strings(value: Any) -> list[str]:
+    """The strings of a text attribute (a char parameter such as EVENT_CONTEXT:LABELS).
+
+    Parameters
+    ----------
+    value
+        The attribute: one ``str`` holding one string or several separated by newlines (the
+        form :func:`c3dxr.open_dataset` gives), a list of ``str``, or None.
+
+    Returns
+    -------
+    list of str
+        The strings; [] for None.
+    """
+    if value is None:
+        return []
+    if isinstance(value, str):
+        return value.split("\n")
+    try:
+        return [str(v) for v in value]
+    except TypeError:  # a number, or a 0-d array
+        return [str(value)]
 
 
 def check_whole(value: Any, low: int, high: int, what: str) -> None:

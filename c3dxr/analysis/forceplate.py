@@ -53,7 +53,7 @@ Conventions.
   ``cop_correction`` is true, as ezc3d applies it: Kistler's polynomial is in millimetres, so
   the COP is converted from POINT:UNITS (mm, cm or m; taken as mm otherwise) and back.
 
-Analysis layer; imports numpy, xarray and :mod:`c3dxr.error`.
+Analysis layer; imports numpy, xarray, :mod:`c3dxr._model.layout` (the strings of a text attribute) and :mod:`c3dxr.error`.
 """
 
 from __future__ import annotations
@@ -63,6 +63,7 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
+from .._model.layout import attribute_strings
 from ..error import C3DError, ErrorPolicy, check_policy, report
 
 GROUP = "FORCE_PLATFORM"
@@ -444,8 +445,7 @@ def _units(template: str, length: str) -> str:
 
 
 def _length_unit(ds: xr.Dataset) -> str:
-    units = ds.attrs.get("POINT:UNITS", "")
-    return (units[0] if isinstance(units, list) and units else str(units)).strip()
+    return (attribute_strings(ds.attrs.get("POINT:UNITS")) or [""])[0].strip()
 
 
 # -- computation ----------------------------------------------------------------------------

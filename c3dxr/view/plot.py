@@ -1,6 +1,7 @@
 """Quick matplotlib plots of a trial: curves against time, normalised cycles, plate forces.
 
-Surface layer (see :mod:`c3dxr.view`): imports xarray, numpy, :mod:`c3dxr.analysis` and, inside
+Surface layer (see :mod:`c3dxr.view`): imports xarray, numpy, :mod:`c3dxr.analysis`,
+:mod:`c3dxr._model.layout` (the strings of a text attribute) and, inside
 the functions, matplotlib (the ``plot`` extra).  Each function draws into the Axes it is given
 (``ax=``) or into a new figure of matplotlib's default size, and returns what it drew into.
 
@@ -22,6 +23,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from .._model.layout import attribute_strings
 from ..analysis.event import cycles as stacked_cycles
 from ..analysis.event import events as event_table
 from ..analysis.forceplate import forces as plate_forces
@@ -46,10 +48,7 @@ def _pyplot() -> Any:
 
 
 def _strings(value: Any) -> list[str]:
-    if value is None:
-        return []
-    items = value if isinstance(value, (list, tuple, np.ndarray)) else [value]
-    return [str(v).strip() for v in items]
+    return [s.strip() for s in attribute_strings(value)]
 
 
 def point_units(ds: xr.Dataset, label: str) -> str:

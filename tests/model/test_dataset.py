@@ -106,7 +106,14 @@ def test_every_parameter_is_kept(row: dict[str, str]) -> None:
         value = ds.attrs[entry["attribute"]]
         if record.type == CHAR:
             strings = [s.replace("\x00", "") for s in record.strings()]
-            assert (value if isinstance(value, list) else [value]) == (strings or [""])
+            # an array of strings (rank 2 or more) is one str of lines, netCDF-3's one text type
+            # (a list only when a string holds a newline itself); a single string is the str
+            if isinstance(value, list):
+                assert value == strings
+            elif len(record.dims) >= 2:
+                assert value.split("\n") == (strings or [""])
+            else:
+                assert [value] == (strings or [""])
         else:
             assert np.array_equal(
                 np.atleast_1d(value).astype(np.float64), record.numbers().astype(np.float64), equal_nan=True

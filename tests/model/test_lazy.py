@@ -136,9 +136,13 @@ def test_reads_only_the_frames_asked_for(monkeypatch) -> None:
 
     monkeypatch.setattr(FrameSource, "read", spy)
     ds = _open(rows[0])
-    zero = np.ravel(ds.attrs.get("FORCE_PLATFORM:ZERO", [0, 0]))
-    opened = [(max(int(zero[0]), 1) - 1, int(zero[1]))] if "channel_baseline" in ds.coords else []
-    assert [r for r in reads if r[1] > r[0]] == opened  # opening reads the ZERO frames alone (channel_baseline)
+    assert [r for r in reads if r[1] > r[0]] == []  # opening reads no frame
+    zero = np.ravel(ds.attrs["FORCE_PLATFORM:ZERO"])  # [1, 10] in this file
+    baseline = ds.isel(frame=slice(50, None))["channel_baseline"].values  # a slice of frames: the same ZERO frames
+    assert [r for r in reads if r[1] > r[0]] == [(int(zero[0]) - 1, int(zero[1]))]  # the ZERO frames alone
+    # the means of those frames, whatever frames the Dataset was cut to
+    expected = ds.analogs.isel(frame=slice(int(zero[0]) - 1, int(zero[1]))).values.astype(np.float64).mean(axis=(0, 1))
+    np.testing.assert_allclose(baseline, expected, rtol=1e-12)
     reads.clear()
     _ = ds.analogs.isel(frame=slice(100, 110)).values
     assert [r for r in reads if r[1] > r[0]] == [(100, 110)]

@@ -64,3 +64,19 @@ def test_several_subjects_are_selected_by_subject(tmp_path) -> None:
     assert stored_labels(tmp_path / "b7.c3d") == ["B7:LANK", "B7:RANK"]
     with pytest.raises(KeyError, match=r"no subject 'C1'; the subjects are \['A22', 'B7'\]"):
         ds.c3d.subject("C1")
+
+
+def test_several_subjects_by_xarray_indexes_on_the_coordinates(tmp_path) -> None:
+    """Plain xarray: an index on point_name (and point_subject) selects a bare label of every
+    subject, or of one; what it selected writes back with its stored labels."""
+    labels = ["A22:LANK", "A22:RANK", "B7:LANK", "B7:RANK"]
+    path, points = subjects_file(tmp_path, labels, ["A22", "B7"])
+    ds = c3dxr.open_dataset(path, errors="raise").set_xindex("point_name").set_xindex("point_subject")
+    both = ds.sel(point_name="LANK")
+    assert both["point"].values.tolist() == ["A22:LANK", "B7:LANK"]
+    lank = ds.sel(point_subject="A22").sel(point_name="LANK")  # one subject's LANK
+    np.testing.assert_allclose(lank["points"].values.reshape(6, 3), points[:, 0], rtol=1e-6)
+    c3dxr.to_c3d(both, tmp_path / "lank.c3d")
+    assert stored_labels(tmp_path / "lank.c3d") == ["A22:LANK", "B7:LANK"]
+    back = c3dxr.open_dataset(tmp_path / "lank.c3d", errors="raise")
+    assert back["point_subject"].values.tolist() == ["A22", "B7"]

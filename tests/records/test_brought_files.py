@@ -122,8 +122,9 @@ def test_messages_a_person_can_act_on(tmp_path) -> None:
 
 
 def test_netcdf_from_the_main_install(tmp_path) -> None:
-    """h5netcdf is a core dependency: the README's ds.to_netcdf("x.nc") works; netCDF3
-    (scipy) gets a C3DError saying what it cannot hold and what to use."""
+    """h5netcdf is a core dependency: the README's ds.to_netcdf("x.nc") works; netCDF-3
+    (scipy) gets a C3DError saying what it cannot hold (here: dimensions of length 0) and what
+    to use (tests/model/test_netcdf_engines.py writes a file that netCDF-3 holds)."""
     data = c3d_bytes(RNG.normal(size=(5, 2, 3)), extra={"FORCE_PLATFORM:USED": 0, "SUBJECTS:NAMES": ["A", "B"]})
     ds = c3dxr.open_dataset(write(tmp_path, data)).load()
     ds.to_netcdf(tmp_path / "x.nc")
@@ -131,7 +132,7 @@ def test_netcdf_from_the_main_install(tmp_path) -> None:
     ds.c3d.to_netcdf(tmp_path / "y.nc")
     with pytest.raises(
         c3dxr.C3DError,
-        match="netCDF3 .* cannot store .*(SUBJECTS:NAMES.* list of strings|FORCE_PLATFORM:USED.* unsigned).*h5netcdf",
+        match="netCDF-3 .* cannot store .*channel, event, header_event have length 0.*h5netcdf",
     ):
         ds.c3d.to_netcdf(tmp_path / "z.nc", engine="scipy")
     assert not (tmp_path / "z.nc").exists()
