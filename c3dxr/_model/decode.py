@@ -120,15 +120,17 @@ class _Builder:
         point_index = unique_labels(subjects.pop("bare", point_labels), "point")
         channel_index = unique_labels(channel_labels, "channel")
 
+        point_types = self._point_types(point_labels, point_units[0])
         coords: dict[str, Any] = {
             "frame": frames,
             "time": ("frame", time, {"units": "s", "long_name": "time of the frame on the EVENT:TIMES clock"}),
             "point": ("point", _string_coord(point_index)),
+            # right after point: a plot's title (the scalar coordinates of one point) names them first
+            **point_types,
             "axis": ("axis", _string_coord(["x", "y", "z"])),
             "channel": ("channel", _string_coord(channel_index)),
             "subsample": ("subsample", np.arange(n_sub, dtype=np.int64)),
             "point_description": ("point", _string_coord(point_desc)),
-            **self._point_types(point_labels, point_units[0]),
             "channel_description": ("channel", _string_coord(channel_desc)),
             "units": ("channel", _string_coord(units)),
             "channel_scale": ("channel", d.analog_scale.astype(np.float32)),
@@ -142,7 +144,10 @@ class _Builder:
         coords.update(self._events())
         coords.update(self._header_events())
 
-        unit_attrs = {"units": point_units[0]}
+        # one unit for the whole variable only when every point has it (CF units hold for all
+        # values): with angles, forces, ... beside the markers, point_units says each point's
+        kinds = set(point_types["point_units"][1].tolist())
+        unit_attrs = {"units": point_units[0]} if kinds <= {point_units[0]} else {}
         data_vars = {
             "points": lazy_variable(source, "points", unit_attrs),
             "residuals": lazy_variable(source, "residuals", unit_attrs),
@@ -211,7 +216,7 @@ class _Builder:
                     types[i], units[i] = kind, unit
             if [label for label in labels if label in chosen] == members:
                 self.consume("POINT", [name], "point_type")
-        return {"point_type": ("point", _string_coord(types)), "point_units": ("point", _string_coord(units))}
+        return {"point_units": ("point", _string_coord(units)), "point_type": ("point", _string_coord(types))}
 
     def _channel_baseline(self, analogs: xr.Variable, first_frame: int, n_frames: int) -> Any:
         """``channel_baseline`` (channel): each channel's mean over the FORCE_PLATFORM:ZERO

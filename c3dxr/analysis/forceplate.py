@@ -35,8 +35,8 @@ Conventions.
 - ZERO = [first, last] counts the file's frames from 1: with ``baseline=True`` the mean of
   every force / moment signal over those frames (all subsamples) is subtracted before anything
   else.  first = 0 means 1; [0, 0], last < first (Vicon's [1, 0]) or no ZERO parameter mean no
-  baseline.  The baseline is a property of the recording: :func:`c3dxr.open_dataset` reads the
-  ZERO frames' channel means into the ``channel_baseline`` coordinate (its ``frames``
+  baseline.  The baseline is a property of the recording: :func:`c3dxr.open_dataset` gives the
+  ZERO frames' channel means (read when first used) as the ``channel_baseline`` coordinate (its ``frames``
   attribute: the frame numbers they span), so any selection of frames gives the same forces
   (``to_c3d`` writes ZERO to point at the same frames).  A Dataset without that coordinate
   (built by hand) takes ZERO over its own frames, counted from the first it holds.  A plate

@@ -342,9 +342,38 @@ def _rate_from_rows(
     raise ValueError("the point rate of an analog table is unknown: pass rate=")
 
 
+def _two_header_rows(df: pd.DataFrame) -> pd.DataFrame:
+    """A points table written by ``to_csv`` (two header rows, ``point`` and ``axis``, then a row
+    naming the index columns) and read back by a plain ``pd.read_csv``, which took the first
+    header row for the columns (repeats renamed ``LASI.1``, ``LASI.2``) and the other two for
+    data: the table with ``LASI:x`` columns and the index columns named.  Any other table as it is."""
+    if isinstance(df.columns, pd.MultiIndex) or len(df) < 2 or not len(df.columns) or str(df.columns[0]) != "point":
+        return df
+    first, second = df.iloc[0].tolist(), df.iloc[1].tolist()
+    if first[0] != "axis" or "time" not in second:
+        return df
+    n_index = second.index("time") + 1  # frame, (subsample,) time
+    names = [str(c) for c in df.columns[n_index:]]
+    axes = [str(a) for a in first[n_index:]]
+    labels, cells = [], []
+    for j, (name, axis) in enumerate(zip(names, axes, strict=True)):
+        start = j - "xyz".index(axis) if axis in ("x", "y", "z") else -1
+        label = names[start] if 0 <= start and axes[start] == "x" else None
+        if label is None or (name != label and not name.startswith(f"{label}.")):
+            raise ValueError(
+                "the points table's two header rows (point, axis) were read as one: read it with "
+                "pd.read_csv(path, header=[0, 1], index_col=[0, 1]) or write it with LASI:x columns"
+            )
+        labels.append(label)
+        cells.append(f"{label}{AXIS_SEPARATOR}{axis}")
+    table = df.iloc[2:].set_axis([str(c) for c in second[:n_index]] + cells, axis=1)
+    return table.apply(pd.to_numeric).reset_index(drop=True)
+
+
 def _wide_rows_indexed(df: pd.DataFrame) -> pd.DataFrame:
     """A wide table read back from CSV without ``index_col`` (``frame``, ``subsample`` and
     ``time`` as its first columns) with those as its index levels, as ``to_dataframe`` made it."""
+    df = _two_header_rows(df)
     if isinstance(df.columns, pd.MultiIndex) or "time" not in df.columns:
         return df
     rows = [c for c in ROW_LEVELS if c in df.columns]

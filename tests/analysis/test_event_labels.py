@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import xarray as xr
 
 import c3dxr
 from tests.support.synthetic import c3d_bytes
@@ -121,6 +122,34 @@ def test_a_point_type_carries_its_units(tmp_path) -> None:
     ds = c3dxr.open_dataset(path, errors="raise")
     angles = ds.c3d.point_type("angle")
     assert angles["point"].values.tolist() == ["LKneeAngles"] and angles.attrs["units"] == "deg"
-    assert ds.c3d.point_type("marker").attrs["units"] == "mm" == ds["points"].attrs["units"]
+    assert ds.c3d.point_type("marker").attrs["units"] == "mm"
+    # mm and deg in one variable: no units attribute claims either for all of it; any selection
+    # carries each point's units in point_units
+    assert "units" not in ds["points"].attrs and "units" not in ds["residuals"].attrs
+    assert ds["points"].sel(point="LKneeAngles")["point_units"].item() == "deg"
+    assert ds["points"].sel(point=["LKneeAngles", "LANK"])["point_units"].values.tolist() == ["deg", "mm"]
+    c3dxr.to_c3d(ds, tmp_path / "again.c3d")  # POINT:UNITS, ANGLE_UNITS and ANGLES as they were
+    xr.testing.assert_identical(c3dxr.open_dataset(tmp_path / "again.c3d", errors="raise"), ds)
+    only_markers = tmp_path / "markers.c3d"
+    only_markers.write_bytes(c3d_bytes(np.ones((4, 2, 3)), point_labels=["LANK", "RANK"]))
+    assert c3dxr.open_dataset(only_markers)["points"].attrs["units"] == "mm"  # one unit: the attribute
     with pytest.raises(KeyError, match=r"no point of type 'force'; the types here are \['angle', 'marker'\]"):
         ds.c3d.point_type("force")
+
+
+def test_a_plot_of_one_angle_says_deg(tmp_path) -> None:
+    """xarray's plot of one point puts its scalar coordinates in the title, point_units first."""
+    pytest.importorskip("matplotlib")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    extra = {"POINT:ANGLES": ["LKneeAngles"], "POINT:ANGLE_UNITS": "deg"}
+    path = tmp_path / "angles.c3d"
+    path.write_bytes(c3d_bytes(np.ones((4, 2, 3)), point_labels=["LANK", "LKneeAngles"], extra=extra))
+    ds = c3dxr.open_dataset(path, errors="raise")
+    axes = ds["points"].sel(point="LKneeAngles").plot.line(x="time")[0].axes
+    assert axes.get_title().startswith("point = LKneeAngles, point_units = deg")
+    assert "mm" not in axes.get_ylabel()
+    one_type = ds.c3d.point_type("angle").isel(point=0)
+    assert one_type.plot.line(x="time")[0].axes.get_ylabel() == "points [deg]"
+    matplotlib.pyplot.close("all")

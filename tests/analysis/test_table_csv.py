@@ -53,6 +53,39 @@ def test_wide_csv_round_trip(tmp_path, ds, variable) -> None:
         assert back[dim].values.astype(str).tolist() == expected[dim].values.astype(str).tolist()
 
 
+def test_points_table_with_its_two_header_rows(tmp_path, ds) -> None:
+    """The points table as to_dataframe makes it (point x axis columns) straight to_csv: a plain
+    pd.read_csv (one header row: LASI, LASI.1, LASI.2, the axis and index-name rows as data)
+    and from_dataframe give the points back, gaps and frame numbers from 0 included; so does
+    pandas' own two-row read."""
+    ds.c3d.to_dataframe("points").to_csv(tmp_path / "p.csv")
+    for read in (
+        pd.read_csv(tmp_path / "p.csv"),
+        pd.read_csv(tmp_path / "p.csv", header=[0, 1], index_col=[0, 1]),
+    ):
+        back = table.from_dataframe(read)["points"]
+        assert back.dims == ("frame", "point", "axis")
+        assert back["point"].values.tolist() == ds["point"].values.tolist()
+        np.testing.assert_array_equal(back["frame"].values, ds["frame"].values)
+        np.testing.assert_allclose(back.values, ds["points"].values.astype(np.float64), rtol=1e-7)
+        assert np.isnan(back.values[4:7, 1]).all()
+
+
+def test_points_labels_like_pandas_renamed_repeats(tmp_path, ds) -> None:
+    """Labels P1 and P1.1: pandas names the repeated header cells P1.2, P1.3, P1.1.1, P1.1.2
+    (around the names the header has), and the first cell of each point keeps its label."""
+    renamed = ds.assign_coords(point=["P1", "P1.1", "P3"])
+    renamed.c3d.to_dataframe("points").to_csv(tmp_path / "p.csv")
+    back = table.from_dataframe(pd.read_csv(tmp_path / "p.csv"))
+    assert back["point"].values.tolist() == ["P1", "P1.1", "P3"]
+    np.testing.assert_allclose(back["points"].values, ds["points"].values.astype(np.float64), rtol=1e-7)
+    lines = (tmp_path / "p.csv").read_text().splitlines()
+    lines[1] = lines[1].replace("x,y,z", "y,x,z", 1)  # a header edited by hand: no longer x, y, z per point
+    (tmp_path / "p.csv").write_text("\n".join(lines))
+    with pytest.raises(ValueError, match=r"header=\[0, 1\], index_col=\[0, 1\]"):
+        table.from_dataframe(pd.read_csv(tmp_path / "p.csv"))
+
+
 def test_residuals_without_variable_say_what_to_pass(tmp_path, ds) -> None:
     ds.c3d.to_dataframe("residuals").to_csv(tmp_path / "r.csv")
     with pytest.raises(ValueError, match="pass variable="):
