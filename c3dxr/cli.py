@@ -124,7 +124,10 @@ def _rate(ds: xr.Dataset, rate: Callable[[xr.Dataset], float]) -> float | None:
 
 
 def _vendor(ds: xr.Dataset) -> dict[str, str]:
-    vendor = {key.lower(): " ".join(s.strip() for s in attribute_strings(ds.attrs.get(f"MANUFACTURER:{key}"))) for key in ("COMPANY", "SOFTWARE")}
+    vendor = {
+        key.lower(): " ".join(s.strip() for s in attribute_strings(ds.attrs.get(f"MANUFACTURER:{key}")))
+        for key in ("COMPANY", "SOFTWARE")
+    }
     return {k: v for k, v in vendor.items() if v}
 
 
