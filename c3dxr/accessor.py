@@ -67,9 +67,10 @@ class C3DAccessor:
         )
 
     def to_netcdf(self, path: str | os.PathLike[str], *, engine: str | None = None, format: str | None = None) -> None:
-        """Write the Dataset as netCDF-4 through h5netcdf (a dependency of c3dxr); netCDF3
-        (``engine="scipy"``) raises :class:`~c3dxr.C3DError` naming the attribute it cannot
-        hold and the engine to use, rather than scipy's ``KeyError``.
+        """Write the Dataset as netCDF-4 through h5netcdf (a dependency of c3dxr).
+        netCDF-3 (``engine="scipy"``) is checked first: what it cannot hold (a dimension of
+        length 0) raises :class:`~c3dxr.C3DError` naming it and the engine to use, where
+        xarray's scipy engine would write a file it cannot read back.
 
         Parameters
         ----------
@@ -81,7 +82,7 @@ class C3DAccessor:
         Raises
         ------
         C3DError
-            netCDF3 asked for, and an attribute it cannot store.
+            netCDF-3 asked for, and something it cannot store.
         """
         from .api import to_netcdf
 
