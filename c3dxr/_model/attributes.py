@@ -182,17 +182,19 @@ def numbers_value(
 
 
 def parameter_from_attribute(
-    value: Any, group_id: int, name: str, layout: dict[str, Any] | None, key: str
+    value: Any, group_id: int, name: str, layout: dict[str, Any] | None, key: str, *, lines: bool = True
 ) -> Parameter:
     """The parameter record of an attribute value: the inverse of :func:`attribute_value`.
 
     ``layout`` is the parameter's ``c3d_parameters`` entry (type, dims, lock, description), or
-    None for an attribute a user added; then the type follows the value.
+    None for an attribute a user added; then the type follows the value.  ``lines``: a str for
+    an array of strings holds a string per line (layout version 2); False for a version-1
+    layout, where such a str is one string.
     """
     type_ = layout["type"] if layout else infer_type(value)
     dims = tuple(layout["dims"]) if layout else None
     if type_ == CHAR:
-        if isinstance(value, str) and dims is not None and len(dims) >= 2:  # an array of strings
+        if lines and isinstance(value, str) and dims is not None and len(dims) >= 2:  # an array of strings
             strings = value.split("\n") if value or int(np.prod(dims[1:], dtype=np.int64)) else []
         elif isinstance(value, str):
             strings = [value] if value or not dims or int(np.prod(dims[1:], dtype=np.int64)) else []

@@ -38,7 +38,7 @@ from .attributes import (
     strings_value,
     unique_labels,
 )
-from .layout import DEFAULT_SECTION, HEADER_ATTR, LAYOUT_ATTR, check_whole, load_layout
+from .layout import DEFAULT_SECTION, HEADER_ATTR, LAYOUT_ATTR, LINES_VERSION, check_whole, load_layout
 from .pieces import FramePieces, ValueRanges, held_in_memory
 from .words import source_words
 
@@ -369,6 +369,7 @@ class _Encoder:
         """Groups and attribute-held parameters in their order, with pending records for the
         coordinate-held ones; then parameters a user added as GROUP:NAME attributes."""
         attrs = self.ds.attrs
+        lines = self.layout.get("version", LINES_VERSION) >= LINES_VERSION  # strings arrays as lines
         for entry in self.layout["records"]:
             if "group" in entry:
                 self.section.add_group(Group(entry["id"], entry["group"], entry["locked"], entry["description"]))
@@ -387,7 +388,7 @@ class _Encoder:
             elif entry["attribute"] in attrs:  # a deleted attribute drops its parameter
                 key = entry["attribute"]
                 self.section.records.append(
-                    parameter_from_attribute(attrs[key], entry["group_id"], entry["parameter"], entry, key)
+                    parameter_from_attribute(attrs[key], entry["group_id"], entry["parameter"], entry, key, lines=lines)
                 )
         known = {entry.get("attribute") for entry in self.layout["records"]}
         for key, value in attrs.items():

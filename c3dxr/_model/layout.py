@@ -3,7 +3,7 @@
 A Dataset read from a file records its whole parameter section in ``ds.attrs["c3d_parameters"]``
 so that :func:`c3dxr.to_c3d` rebuilds it in its order: a JSON object ::
 
-    {"version": 1,
+    {"version": 2,
      "section": {"first_byte": 1, "second_byte": 80},
      "records": [{"group": "POINT", "id": -1, "locked": false, "description": "..."},
                  {"parameter": "USED", "group_id": 1, "type": 2, "dims": [], "locked": true,
@@ -14,7 +14,8 @@ so that :func:`c3dxr.to_c3d` rebuilds it in its order: a JSON object ::
 parameter in file order, a parameter saying where the Dataset holds its value: a
 ``coordinate`` (the data-describing parameters, rebuilt from the variables on writing) or an
 ``attribute`` (``GROUP:NAME``, ``GROUP:NAME#2`` for a repeat).  Layouts written before the
-``version`` key existed are version 1.  This module is the only one that writes or parses the
+``version`` key existed are version 1; version 2 holds an array of strings as a str of lines
+(:func:`attribute_strings`), version 1 as a list.  This module is the only one that writes or parses the
 JSON; it imports the standard library and :mod:`c3dxr.error` only, so the accessor and the
 analysis modules can use it (and the name of the ``c3d_header`` attribute, ``HEADER_ATTR``)
 without importing the record layer; :func:`attribute_strings` reads a text attribute's strings.
@@ -30,7 +31,11 @@ from ..error import C3DError
 
 LAYOUT_ATTR = "c3d_parameters"
 HEADER_ATTR = "c3d_header"  # the header words no parameter holds (JSON, written by the decoder)
-LAYOUT_VERSION = 1  # the layout this module writes; a layout without the key is version 1
+# the layout this module writes; a layout without the key is version 1.  Version 2: an array of
+# strings (a char parameter of rank 2 or more) is held by a str of lines (version 1: a list, or
+# a str for a single string, which may hold a newline of its own)
+LAYOUT_VERSION = 2
+LINES_VERSION = 2  # the first version whose str attributes of string arrays are lines
 PARAMETER_TYPES = (-1, 1, 2, 4)  # CHAR, BYTE, INT, FLOAT: the type codes of docs/format.md §5
 DEFAULT_SECTION = {"first_byte": 1, "second_byte": 0x50}  # a new file's bytes 0-1 (docs/format.md §9.1)
 
