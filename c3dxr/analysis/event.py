@@ -10,8 +10,9 @@ An event argument (``start``, ``end``, ``at``) is either a time in seconds or an
 ``"Foot Strike"`` with ``context="Left"`` is the first left foot strike (``occurrence`` picks a
 later one), and an ``end`` label is the first such event after ``start``.  Labels and contexts
 match whatever their case, spaces, ``_`` or ``-`` (:func:`spelling`: "foot strike" and
-"FootStrike" are "Foot Strike"); an event with a blank label whose context is a Cortex code
-(LHS, RHS, LTO, RTO) is a left / right foot strike / foot off.
+"FootStrike" are "Foot Strike"); an event with a blank label whose context is a code LHS,
+RHS, LTO or RTO (Motion Analysis Cortex), or with that code as its label and a blank context
+(Qualisys), is a left / right foot strike / foot off.
 
 Rounding: a time exactly between two frames goes to the later one (half up, BTK's
 ``floor(t · rate + 1.5)`` and Nexus's frame of an event), and times are taken as stored: an
@@ -119,10 +120,12 @@ def events(ds: xr.Dataset) -> pd.DataFrame:
     frame = time_to_frame(ds, time) if n else np.zeros(0, dtype=np.int64)
     frames = np.asarray(ds["frame"].values) if "frame" in ds.coords else np.zeros(0, dtype=np.int64)
     labels, contexts = _strings(ds, "event_label", n), _strings(ds, "event_context", n)
-    for i in range(n):  # a blank label with a Cortex code as context: the label and side it stands for
-        code = str(contexts[i]).strip().upper()
-        if not labels[i] and code in CONTEXT_CODES:
-            labels[i], contexts[i] = CONTEXT_CODES[code]
+    for i in range(n):  # a code beside a blank label or context: the label and side it stands for
+        context_code, label_code = str(contexts[i]).strip().upper(), str(labels[i]).strip().upper()
+        if not str(labels[i]).strip() and context_code in CONTEXT_CODES:
+            labels[i], contexts[i] = CONTEXT_CODES[context_code]
+        elif not str(contexts[i]).strip() and label_code in CONTEXT_CODES:
+            labels[i], contexts[i] = CONTEXT_CODES[label_code]
     table = pd.DataFrame(
         {
             "label": labels,

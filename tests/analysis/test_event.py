@@ -227,6 +227,15 @@ def _pyc3d_events(path: Path) -> tuple[pd.DataFrame, float]:
             strings[name] = [str(s).strip() for s in np.ravel(param.string_array)][:count] if param else [""] * count
         rate = float(reader.point_rate)
     time = pairs[:, 0].astype(np.float64) * 60 + pairs[:, 1].astype(np.float64)
+    # the codes of docs/analysis.md: Left / Right Heel Strike and Toe Off, written as a blank
+    # label's context (Cortex) or as a label without context (Qualisys)
+    codes = {"LHS": ("Foot Strike", "Left"), "RHS": ("Foot Strike", "Right")}
+    codes |= {"LTO": ("Foot Off", "Left"), "RTO": ("Foot Off", "Right")}
+    for i, (label, context) in enumerate(zip(strings["LABELS"], strings["CONTEXTS"], strict=True)):
+        if not label and context.upper() in codes:
+            strings["LABELS"][i], strings["CONTEXTS"][i] = codes[context.upper()]
+        elif not context and label.upper() in codes:
+            strings["LABELS"][i], strings["CONTEXTS"][i] = codes[label.upper()]
     table = pd.DataFrame({"label": strings["LABELS"], "context": strings["CONTEXTS"], "time": time})
     table["frame"] = np.floor(time * rate + 0.5).astype(np.int64) + 1
     return table, rate

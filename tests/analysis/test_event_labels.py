@@ -67,6 +67,24 @@ def test_cortex_contexts_give_cycles(tmp_path) -> None:
     np.testing.assert_allclose(cycles["stance"], [100 * 0.15 / 0.4, 100 * 0.15 / 0.4], rtol=1e-5)
 
 
+def test_codes_as_labels_give_cycles(tmp_path) -> None:
+    """The codes in EVENT:LABELS with blank contexts, as Qualisys writes them (lower case too)."""
+    ds = trial(tmp_path, ["LHS", "rhs", "LTO", "LHS", "RHS"], [""] * 5, [0.1, 0.3, 0.25, 0.5, 0.7])
+    assert ds.c3d.events()[["label", "context"]].values.tolist() == [
+        ["Foot Strike", "Left"],
+        ["Foot Off", "Left"],
+        ["Foot Strike", "Right"],
+        ["Foot Strike", "Left"],
+        ["Foot Strike", "Right"],
+    ]
+    cycles = ds.c3d.gait_cycles()
+    assert cycles[["context", "start_time", "end_time"]].round(3).values.tolist() == [
+        ["Left", 0.1, 0.5],
+        ["Right", 0.3, 0.7],
+    ]
+    np.testing.assert_allclose(cycles["stance"].iloc[0], 100 * 0.15 / 0.4, rtol=1e-5)  # off at 0.25 s
+
+
 def test_no_cycle_says_what_the_file_has(tmp_path) -> None:
     ds = trial(tmp_path, ["Heel Contact", "Toe Off"], ["Left", "Left"], [0.1, 0.3])
     with pytest.warns(UserWarning, match=r"labels \['Heel Contact', 'Toe Off'\] and contexts \['Left'\]"):
