@@ -185,8 +185,9 @@ def curves(
         ax.plot(time, values, label=label, linewidth=1.2)
     ax.set_xlabel("time (s)")
     ax.set_ylabel(f"{', '.join(names)} ({units[0]})" if units and units[0] else ", ".join(names))
-    if series:
-        ax.set_xlim(min(float(s[1][0]) for s in series), max(float(s[1][-1]) for s in series))
+    timed = [s for s in series if len(s[1])]  # a trial of 0 frames draws empty curves
+    if timed:
+        ax.set_xlim(min(float(s[1][0]) for s in timed), max(float(s[1][-1]) for s in timed))
     if events:
         draw_events(ax, ds)
     ax.legend(fontsize="small")

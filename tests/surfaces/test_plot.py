@@ -134,3 +134,14 @@ def test_tolerance_sees_a_moved_curve(walking, tmp_path: Path) -> None:
     actual = tmp_path / "moved.png"
     ax.figure.savefig(actual, dpi=DPI)
     assert compare_images(str(REFERENCES / "cycles.png"), str(actual), tol=TOLERANCE) is not None
+
+
+def test_curves_of_a_trial_without_frames(tmp_path: Path) -> None:
+    """0 frames: the curves are drawn empty (it failed on the x range of no sample)."""
+    import c3dxr
+    from tests.support.synthetic import c3d_bytes
+
+    (tmp_path / "e.c3d").write_bytes(c3d_bytes(np.zeros((0, 2, 3)), analogs=np.zeros((0, 4, 2))))
+    ax = c3dxr.open_dataset(tmp_path / "e.c3d").c3d.plot("P1")
+    assert [len(line.get_xdata()) for line in ax.get_lines()] == [0, 0, 0]  # x, y and z of P1
+    plt.close("all")
