@@ -30,6 +30,11 @@ EXTRAS = {
     "viewer": Extra("plotly", ("plotly",), "the 3D viewer (ds.c3d.view, c3dxr view)"),
     "analysis": Extra("scipy", ("scipy",), "filters, gap fills and EMG (ds.c3d.lowpass, fill_gaps, emg_*)"),
     "remote": Extra("fsspec", ("fsspec", "aiohttp", "s3fs"), "URLs, archives and object stores (https://, s3://)"),
+    "virtual": Extra(
+        "zarr",
+        ("zarr", "numcodecs", "virtualizarr", "icechunk"),
+        "virtual zarr stores of C3D files (c3dxr.virtual: kerchunk references, VirtualiZarr, Icechunk)",
+    ),
 }
 
 
