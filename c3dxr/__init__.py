@@ -26,7 +26,7 @@ from . import accessor as _accessor  # noqa: F401  (registers ds.c3d)
 from .error import C3DError, C3DWarning
 
 if TYPE_CHECKING:
-    from . import opensim
+    from . import opensim, virtual
     from ._records.writer import remove_stale_temporaries
     from .analysis import event, forceplate, gap, resample, table
     from .api import open_dataset, to_c3d
@@ -53,6 +53,8 @@ _LAZY = {
     "open_mot": ("c3dxr.opensim.sto", "open_sto"),
     "open_sto": ("c3dxr.opensim.sto", "open_sto"),
     "show_versions": ("c3dxr.versions", "show_versions"),
+    # C3D files as virtual zarr stores (the virtual extra)
+    "virtual": ("c3dxr.virtual", None),
 }
 
 
@@ -123,4 +125,5 @@ __all__ = [
     "show_versions",
     "table",
     "to_c3d",
+    "virtual",
 ]

@@ -88,12 +88,12 @@ class C3DFile:
         parameter_block = buffer[self.base]
         if parameter_block < 2:
             raise C3DError(
-                f"{name}: header byte 0 gives parameter block {parameter_block}; C3D files put the parameter section at block 2 or later"
+                f"{self.name}: header byte 0 gives parameter block {parameter_block}; C3D files put the parameter section at block 2 or later"
             )
         self.parameter_offset = self.base + (parameter_block - 1) * BLOCK
         if self.parameter_offset + 4 > self.size:
             raise C3DError(
-                f"{name}: parameter section at byte {self.parameter_offset} lies past the end of the file ({self.size} bytes)"
+                f"{self.name}: parameter section at byte {self.parameter_offset} lies past the end of the file ({self.size} bytes)"
             )
         self.processor = self._find_processor(buffer[self.parameter_offset + 3])
         self.header: Header = decode_header(bytes(buffer[self.base : self.base + BLOCK]), self.processor)

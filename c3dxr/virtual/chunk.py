@@ -20,8 +20,8 @@ Decoding gives the values' bytes, little-endian in C order, for a whole chunk: f
 end of the file's last run are padded (NaN, or 0 for camera masks), as zarr expects of an edge
 chunk.  Encoding is refused: a chunk is a view of frames that hold every variable at once.
 
-Imports: numpy, the standard library, the record layer and :mod:`c3dxr.error` only (never
-xarray or zarr: zarr and numcodecs load this module from their registries).
+Imports: numpy, the standard library, the record layer and :mod:`c3dxr.error` only (not zarr
+or numcodecs: both forms of the codec share it, and each loads only its own library).
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ ROTATION_KINDS = ("rotations", "rotation_reliability")
 KINDS = (*FRAME_KINDS, *ROTATION_KINDS, "range", "values")
 
 # each kind's dtype of the decoded values (range and values say theirs in the configuration)
-DTYPES = {
+DTYPES: dict[str, np.dtype] = {
     "points": np.dtype("<f4"),
     "residuals": np.dtype("<f4"),
     "camera_masks": np.dtype("u1"),
@@ -98,14 +98,24 @@ def rotations_config(section: RotationDescription, kind: str, frames: int) -> di
 
 def range_config(start: int, stop: int, dtype: np.dtype, divisor: float | None = None) -> dict[str, Any]:
     """The configuration of ``arange(start, stop)`` in ``dtype``, divided by ``divisor`` if given."""
-    return {"kind": "range", "dtype": np.dtype(dtype).newbyteorder("<").str, "start": start, "stop": stop, "divisor": divisor}
+    return {
+        "kind": "range",
+        "dtype": np.dtype(dtype).newbyteorder("<").str,
+        "start": start,
+        "stop": stop,
+        "divisor": divisor,
+    }
 
 
 def values_config(values: np.ndarray) -> dict[str, Any]:
     """The configuration of a small 1-D array held in it: strings as a list, numbers as their
     little-endian bytes in base64 (exact for every value, NaN payloads too)."""
     values = np.asarray(values)
-    dtype = values.dtype.newbyteorder("<") if values.dtype.kind != "U" else np.dtype(f"<U{max(values.dtype.itemsize // 4, 1)}")
+    dtype = (
+        values.dtype.newbyteorder("<")
+        if values.dtype.kind != "U"
+        else np.dtype(f"<U{max(values.dtype.itemsize // 4, 1)}")
+    )
     config: dict[str, Any] = {"kind": "values", "dtype": dtype.str, "count": int(values.size)}
     if values.dtype.kind == "U":
         config["strings"] = [str(v) for v in values.ravel()]
@@ -138,9 +148,11 @@ class ChunkDecoder:
 
     def __init__(self, config: Mapping[str, Any]) -> None:
         self.config = dict(config)
-        self.kind = config.get("kind")
-        if self.kind not in KINDS:
-            raise C3DError(f"c3dxr codec configuration: kind {self.kind!r} is none of {', '.join(KINDS)}")
+        kind = config.get("kind")
+        if kind not in KINDS:
+            raise C3DError(f"c3dxr codec configuration: kind {kind!r} is none of {', '.join(KINDS)}")
+        self.kind: str = kind
+        self.dtype: np.dtype = DTYPES.get(kind, np.dtype("<f8"))  # range and values: set below
         if self.kind in FRAME_KINDS or self.kind in ROTATION_KINDS:
             name = _field(config, "processor", str)
             if name not in PROCESSORS:
@@ -200,11 +212,6 @@ class ChunkDecoder:
         }[self.kind]
         return (self.frames, *(max(n, 1) for n in inner))
 
-    @property
-    def value_dtype(self) -> np.dtype:
-        """The dtype of the decoded values (little-endian)."""
-        return DTYPES[self.kind] if self.kind in DTYPES else self.dtype
-
     def decode(self, data: bytes | memoryview | np.ndarray) -> np.ndarray:
         """The values of one chunk from its bytes in the file, as a little-endian array of
         :attr:`shape` (frames past the stored ones padded: NaN, 0 for camera masks).
@@ -215,7 +222,7 @@ class ChunkDecoder:
             Bytes that are not a whole number of frames of this layout, more frames than a
             chunk holds, or (coordinates) not the header block of a C3D file.
         """
-        buffer = memoryview(np.ascontiguousarray(np.frombuffer(data, dtype=np.uint8)))
+        buffer = np.ascontiguousarray(np.frombuffer(data, dtype=np.uint8)).data
         if self.kind in ("range", "values"):
             return self._coordinate(buffer)
         count, rest = divmod(len(buffer), max(self.frame_bytes, 1))
@@ -224,10 +231,10 @@ class ChunkDecoder:
                 f"c3dxr codec: a chunk of {len(buffer)} bytes is not 1 to {self.frames} whole frames of {self.frame_bytes} bytes (the references do not match the file)"
             )
         fill = 0 if self.kind == "camera_masks" else np.nan
-        out = np.full(self.shape, fill, dtype=self.value_dtype.newbyteorder("="))
+        out = np.full(self.shape, fill, dtype=self.dtype.newbyteorder("="))
         if count:
             self._frames(buffer, count, out[:count])
-        return out.astype(self.value_dtype, copy=False)
+        return out.astype(self.dtype, copy=False)
 
     def _frames(self, buffer: memoryview, count: int, out: np.ndarray) -> None:
         """Decode ``count`` stored frames into ``out`` (C-contiguous, native order)."""

@@ -76,7 +76,12 @@ def study_to_icechunk(
     names: list[str] = []
     skipped: dict[str, str] = {}
     for name, trial in study_trials(
-        files, chunk_bytes=chunk_bytes, errors=errors, on_error=on_error, storage_options=storage_options, skipped=skipped
+        files,
+        chunk_bytes=chunk_bytes,
+        errors=errors,
+        on_error=on_error,
+        storage_options=storage_options,
+        skipped=skipped,
     ):
         group = root.require_group(name)
         group.attrs.update(trial.attrs)

@@ -154,7 +154,12 @@ def study_references(
     names: list[str] = []
     skipped: dict[str, str] = {}
     for name, trial in study_trials(
-        files, chunk_bytes=chunk_bytes, errors=errors, on_error=on_error, storage_options=storage_options, skipped=skipped
+        files,
+        chunk_bytes=chunk_bytes,
+        errors=errors,
+        on_error=on_error,
+        storage_options=storage_options,
+        skipped=skipped,
     ):
         refs.update(trial_refs(trial, name))
         names.append(name)

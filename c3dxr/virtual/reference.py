@@ -156,7 +156,9 @@ def describe_trial(
                     codec = rotations_config(c3d.rotations, name, per_chunk)
                 else:
                     codec = frames_config(data, name, per_chunk)
-                array = VirtualArray(dims, shape, (per_chunk, *(max(n, 1) for n in shape[1:])), variable.dtype, codec, attrs)
+                array = VirtualArray(
+                    dims, shape, (per_chunk, *(max(n, 1) for n in shape[1:])), variable.dtype, codec, attrs
+                )
                 array.refs = _frame_refs(c3d, name, shape, per_chunk)
             else:
                 array = _coordinate(name, np.asarray(variable.values), dims, attrs, c3d)
@@ -171,7 +173,9 @@ def describe_trial(
         c3d.close()
 
 
-def _frame_refs(c3d: C3DFile, name: str, shape: tuple[int, ...], per_chunk: int) -> dict[tuple[int, ...], tuple[int, int]]:
+def _frame_refs(
+    c3d: C3DFile, name: str, shape: tuple[int, ...], per_chunk: int
+) -> dict[tuple[int, ...], tuple[int, int]]:
     """The byte range of each chunk of a data variable (none when the array is empty)."""
     if 0 in shape:
         return {}
@@ -187,11 +191,13 @@ def _frame_refs(c3d: C3DFile, name: str, shape: tuple[int, ...], per_chunk: int)
         else:
             size = c3d.data.layout.frame_bytes
             offset, length = c3d.data.data_offset + start * size, (stop - start) * size
-        refs[(k, *rest)] = (offset, length)
+        refs[(k,) + rest] = (offset, length)
     return refs
 
 
-def _coordinate(name: str, values: np.ndarray, dims: tuple[str, ...], attrs: dict[str, Any], c3d: C3DFile) -> VirtualArray:
+def _coordinate(
+    name: str, values: np.ndarray, dims: tuple[str, ...], attrs: dict[str, Any], c3d: C3DFile
+) -> VirtualArray:
     """A coordinate as one chunk: frame numbers and times as ranges, the rest as values."""
     if values.ndim != 1:
         raise C3DError(f"{c3d.name}: coordinate {name} has {values.ndim} dimensions; a virtual store holds 1-D ones")

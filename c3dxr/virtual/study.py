@@ -23,7 +23,9 @@ from .reference import CHUNK_BYTES, VirtualTrial, describe_trial
 OnError = Literal["raise", "skip"]
 
 
-def study_files(files: str | os.PathLike[str] | Iterable[str | os.PathLike[str]]) -> list[tuple[str, str | os.PathLike[str]]]:
+def study_files(
+    files: str | os.PathLike[str] | Iterable[str | os.PathLike[str]],
+) -> list[tuple[str, str | os.PathLike[str]]]:
     """(group name, file) of each trial of a study, in order.
 
     Raises
@@ -38,7 +40,9 @@ def study_files(files: str | os.PathLike[str] | Iterable[str | os.PathLike[str]]
         found = sorted(p for p in root.rglob("*") if p.suffix.lower() == ".c3d" and p.is_file())
         if not found:
             raise C3DError(f"{root}: no .c3d files in this folder")
-        named: list[tuple[str, str | os.PathLike[str]]] = [(p.relative_to(root).with_suffix("").as_posix(), p) for p in found]
+        named: list[tuple[str, str | os.PathLike[str]]] = [
+            (p.relative_to(root).with_suffix("").as_posix(), p) for p in found
+        ]
     else:
         entries = [files] if isinstance(files, str) else list(files)
         named = [(posixpath.splitext(posixpath.basename(os.fspath(f).rstrip("/")))[0], f) for f in entries]
