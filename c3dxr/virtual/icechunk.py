@@ -5,7 +5,8 @@ writable Icechunk store: its arrays with the metadata of :func:`~.parser.array_m
 (codecs ``[bytes, c3dxr]``), and each chunk as a virtual reference to its byte range in the
 C3D file.  The caller makes the repository (with a virtual chunk container for the files'
 location) and commits the session: docs/virtual.md §4.  The references carry the time of
-writing as their checksum, so Icechunk refuses to read a file modified afterwards.
+writing (rounded up to the second) as their checksum, so Icechunk refuses to read a file
+modified afterwards.
 
 Imports: zarr and icechunk (inside the function), :mod:`c3dxr.extras`, :mod:`.parser`,
 :mod:`.reference` and :mod:`.study`.
@@ -16,7 +17,7 @@ from __future__ import annotations
 import os
 import warnings
 from collections.abc import Iterable
-from datetime import datetime, timezone
+from datetime import datetime, timedelta, timezone
 from typing import Any
 
 from ..error import ErrorPolicy
@@ -71,7 +72,8 @@ def study_to_icechunk(
     icechunk = require("virtual", "writing an Icechunk store", "icechunk")
     from zarr.errors import UnstableSpecificationWarning
 
-    written = datetime.now(timezone.utc).replace(microsecond=0)  # Icechunk keeps whole seconds
+    # Icechunk keeps whole seconds: the next one, so that a file written in this second passes
+    written = datetime.now(timezone.utc).replace(microsecond=0) + timedelta(seconds=1)
     root = zarr.open_group(store, mode="a", zarr_format=3)
     names: list[str] = []
     skipped: dict[str, str] = {}

@@ -75,3 +75,20 @@ def test_scale_benchmark_smoke_run(tmp_path: Path) -> None:
     report = json.loads((tmp_path / "scale.json").read_text())
     assert report["rewrite_lazy"]["equal"] and report["rewrite_dask"]["equal"] and report["long"]["equal"]
     assert list(work.glob("*.c3d")) == []
+
+
+def test_virtual_benchmark_smoke_run(tmp_path: Path) -> None:
+    """benchmarks/virtual.py runs: open and 1% read of a virtual store (kerchunk references,
+    Icechunk where installed) against open_dataset; its figures are printed, not checked."""
+    pytest.importorskip("zarr", minversion="3")
+    pytest.importorskip("numcodecs")
+    result = subprocess.run(
+        [sys.executable, str(SCRIPT.with_name("virtual.py")), "--smoke", "--repeats", "1", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr[-4000:]
+    assert "/ open_dataset" in result.stdout and "kerchunk 8 MiB" in result.stdout, result.stdout
+    report = json.loads((tmp_path / "virtual.json").read_text())
+    assert report["smoke"] and set(report["routes"]["open_dataset"]) == {"open", "1%", "full"}
