@@ -6,8 +6,10 @@ without the codec fails instead of giving the stored words."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
+import time
 import warnings
 from pathlib import Path
 
@@ -164,25 +166,56 @@ def test_a_bad_file_is_skipped_and_named(study, tmp_path) -> None:
     assert root["c3dxr_skipped"][str(folder / "bad.c3d")].startswith("C3DError: ")
 
 
-def test_icechunk_repository_of_a_folder(study, tmp_path) -> None:
+def test_a_store_writes_back_the_same_c3d_file(study, references, tmp_path) -> None:
+    """c3dxr.to_c3d of a store's Dataset writes the bytes that to_c3d of open_dataset's does: the
+    attributes, plain lists in the store, still carry every parameter."""
+    for name, path in _trials(study).items():
+        store = xr.open_zarr("reference://", storage_options={"fo": references}, group=name)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", c3dxr.C3DWarning)
+            c3dxr.to_c3d(store, tmp_path / "from-store.c3d", overwrite=True)
+            c3dxr.to_c3d(_quiet_open(path), tmp_path / "from-file.c3d", overwrite=True)
+        assert (tmp_path / "from-store.c3d").read_bytes() == (tmp_path / "from-file.c3d").read_bytes(), name
+
+
+def _icechunk_repository(folder: Path, at: Path, chunk_bytes: int = CHUNK_BYTES):
+    """A repository at ``at`` holding the study ``folder`` as virtual references, committed,
+    opened again for reading (the repository and the names written)."""
     icechunk = pytest.importorskip("icechunk", reason="Icechunk (the virtual extra)")
     from c3dxr.virtual import study_to_icechunk
 
-    prefix = f"file://{study.resolve().as_posix()}/"
+    folder = folder.resolve()
+    prefix = f"file://{folder.as_posix()}/"
     config = icechunk.RepositoryConfig.default()
     config.set_virtual_chunk_container(
-        icechunk.VirtualChunkContainer(prefix, icechunk.local_filesystem_store(str(study.resolve())))
+        icechunk.VirtualChunkContainer(prefix, icechunk.local_filesystem_store(str(folder)))
     )
     credentials = icechunk.containers_credentials({prefix: None})
-    storage = icechunk.local_filesystem_storage(str(tmp_path / "repo"))
+    storage = icechunk.local_filesystem_storage(str(at))
     repo = icechunk.Repository.create(storage, config, authorize_virtual_chunk_access=credentials)
     session = repo.writable_session("main")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", c3dxr.C3DWarning)
-        names = study_to_icechunk(study.resolve(), session.store, chunk_bytes=CHUNK_BYTES)
+        names = study_to_icechunk(folder, session.store, chunk_bytes=chunk_bytes)
     session.commit("the study, as virtual references")
+    return icechunk.Repository.open(storage, authorize_virtual_chunk_access=credentials), names
+
+
+def test_icechunk_refuses_a_file_modified_after_writing(tmp_path) -> None:
+    folder = tmp_path / "trials"
+    folder.mkdir()
+    (folder / "t.c3d").write_bytes(c3d_bytes(np.zeros((20, 2, 3))))
+    repo, _ = _icechunk_repository(folder, tmp_path / "repo")
+    np.testing.assert_array_equal(xr.open_zarr(repo.readonly_session("main").store, group="t").points.values, 0)
+    later = time.time() + 100
+    os.utime(folder / "t.c3d", (later, later))  # as if rewritten after the repository was
+    with pytest.raises(Exception, match="checksum"):
+        xr.open_zarr(repo.readonly_session("main").store, group="t").points.load()
+
+
+def test_icechunk_repository_of_a_folder(study, tmp_path) -> None:
+    repo, names = _icechunk_repository(study, tmp_path / "repo")
     assert names == list(_trials(study))
-    repo = icechunk.Repository.open(storage, authorize_virtual_chunk_access=credentials)
     store = repo.readonly_session("main").store
     for name, path in _trials(study).items():
         opened = xr.open_zarr(store, group=name, consolidated=False)
