@@ -3,7 +3,8 @@
 Kerchunk references (docs/virtual.md §3) are zarr format 2: each data variable's chunk is a run
 of frames of the C3D file, and this codec, the array's one filter, decodes it (:mod:`.chunk`)
 to the values' little-endian bytes.  Registered with numcodecs through the ``numcodecs.codecs``
-entry point (``pyproject.toml``), so zarr finds it by its id wherever c3dxr is installed.
+entry point (``pyproject.toml``), so zarr finds it by its id wherever c3dxr is installed; importing
+this module registers it too (``numcodecs.register_codec``), for a checkout that is not installed.
 
 Imports: numcodecs, numpy and :mod:`.chunk`.
 """
@@ -16,6 +17,7 @@ from typing import Any
 import numpy as np
 from numcodecs.abc import Codec
 from numcodecs.compat import ensure_contiguous_ndarray, ndarray_copy
+from numcodecs.registry import register_codec
 
 from ..error import C3DError
 from .chunk import CODEC_NAME, ChunkDecoder
@@ -58,3 +60,6 @@ class C3DChunkFilter(Codec):
         raise C3DError(
             "c3dxr codec: a virtual C3D store is read-only (a chunk is a run of frames that holds every variable); write a C3D file with c3dxr.to_c3d"
         )
+
+
+register_codec(C3DChunkFilter)

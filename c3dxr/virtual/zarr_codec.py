@@ -2,7 +2,8 @@
 
 Registered with zarr through the ``zarr.codecs`` entry point (``pyproject.toml``), so that
 ``xr.open_zarr`` of a virtual store (zarr format 3: Icechunk, a VirtualiZarr ManifestStore, a
-reference file system) finds it by name wherever c3dxr is installed.  An array's codecs are
+reference file system) finds it by name wherever c3dxr is installed; importing this module
+registers it too (``zarr.registry.register_codec``), for a checkout that is not installed.  An array's codecs are
 ``[bytes (little-endian), c3dxr]``: reading a chunk, this codec turns the bytes of a run of
 frames in the C3D file into the bytes of the decoded values (:mod:`.chunk`), which the bytes
 codec then views as the array's chunk.  Being bytes-to-bytes, it survives VirtualiZarr's
@@ -20,6 +21,7 @@ from zarr.abc.codec import BytesBytesCodec
 from zarr.core.array_spec import ArraySpec
 from zarr.core.buffer import Buffer
 from zarr.core.common import JSON, parse_named_configuration
+from zarr.registry import register_codec
 
 from ..error import C3DError
 from .chunk import CODEC_NAME, ChunkDecoder
@@ -76,3 +78,6 @@ class C3DChunkCodec(BytesBytesCodec):
 
     def compute_encoded_size(self, input_byte_length: int, chunk_spec: ArraySpec) -> int:
         raise NotImplementedError("the c3dxr codec's chunks are stored frames, whose size the values do not give")
+
+
+register_codec(CODEC_NAME, C3DChunkCodec)

@@ -102,6 +102,7 @@ FORBIDDEN = {  # layer folder -> module prefixes its modules must not import
         "c3dxr.cli",
     ),
     "_model": ("c3dxr.analysis", "c3dxr.api", "c3dxr.backend", "c3dxr.accessor", "c3dxr.trial", "c3dxr.cli"),
+    "virtual": ("c3dxr.analysis", "c3dxr.accessor", "c3dxr.backend", "c3dxr.trial", "c3dxr.cli", "c3dxr.view"),
     "analysis": (  # c3dxr._model.layout (the Dataset's JSON attributes, stdlib only) is allowed
         "c3dxr._records",
         "c3dxr._model.attributes",
