@@ -261,3 +261,34 @@ def test_attributes_are_plain_json(references) -> None:
     assert attrs["POINT:RATE"] == 50.0 and attrs["c3d_processor"] == "intel"
     assert isinstance(attrs["ANALOG:SCALE"], list) and all(isinstance(v, float) for v in attrs["ANALOG:SCALE"])
     assert json.loads(attrs["c3d_parameters"])["version"] == 1
+
+
+def test_references_of_a_bucket(tmp_path) -> None:
+    """Trials in an S3 bucket (moto's server on 127.0.0.1): the references name their s3:// URLs
+    and open, with the bucket's options, to the values of the files."""
+    pytest.importorskip("s3fs", reason="s3fs (the remote extra)")
+    pytest.importorskip("moto", reason="moto's S3 server")
+    import fsspec
+
+    from tests.support.servers import s3_server
+
+    rng = np.random.default_rng(2)
+    files = {
+        "a": c3d_bytes(rng.normal(0, 100, (120, 3, 3)), analogs=rng.normal(0, 1, (120, 2, 2)), storage="int"),
+        "b": c3d_bytes(rng.normal(0, 100, (80, 5, 3)), processor="dec"),
+    }
+    with s3_server() as (options, _):
+        fs = fsspec.filesystem("s3", **options)
+        fs.mkdir("lab")
+        for name, data in files.items():
+            fs.pipe(f"lab/trials/{name}.c3d", data)
+            (tmp_path / f"{name}.c3d").write_bytes(data)
+        refs = study_references([f"s3://lab/trials/{name}.c3d" for name in files], storage_options=options)
+        assert refs["refs"]["a/points/0.0.0"][0] == "s3://lab/trials/a.c3d"
+        # zarr 3 reads the reference file system asynchronously, and fsspec wants its target
+        # filesystem to be asynchronous too
+        bucket = {**{k: v for k, v in options.items() if k != "skip_instance_cache"}, "asynchronous": True}
+        remote = {"fo": refs, "remote_protocol": "s3", "remote_options": bucket}
+        for name in files:
+            store = xr.open_zarr("reference://", storage_options=remote, group=name)
+            assert_same_as_open_dataset(store, c3dxr.open_dataset(tmp_path / f"{name}.c3d"))
