@@ -125,9 +125,12 @@ def values_config(values: np.ndarray) -> dict[str, Any]:
 
 
 def _field(config: Mapping[str, Any], name: str, kind: type | tuple[type, ...]) -> Any:
+    """``config[name]``, checked to be of ``kind`` (a bool is not an int here)."""
     value = config.get(name)
-    if not isinstance(value, kind) or isinstance(value, bool) and kind is int:
-        raise C3DError(f"c3dxr codec configuration: {name!r} is {value!r}; expected {getattr(kind, '__name__', kind)}")
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    if not isinstance(value, kinds) or isinstance(value, bool) and bool not in kinds:
+        expected = " or ".join(k.__name__ for k in kinds)
+        raise C3DError(f"c3dxr codec configuration: {name!r} is {value!r}; expected {expected}")
     return value
 
 

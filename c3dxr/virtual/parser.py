@@ -21,7 +21,6 @@ from typing import Any
 from .._records.source import ByteSource
 from ..error import C3DError, ErrorPolicy
 from ..extras import require
-from .chunk import CODEC_NAME
 from .reference import CHUNK_BYTES, VirtualArray, VirtualTrial, describe_trial
 
 
@@ -106,8 +105,6 @@ class C3DParser:
     ``virtualizarr.open_virtual_dataset("file:///data/walk.c3d", parser=C3DParser(),
     registry=ObjectStoreRegistry({"file://": LocalStore()}))``
     """
-
-    codec = CODEC_NAME
 
     def __init__(self, *, chunk_bytes: int = CHUNK_BYTES, errors: ErrorPolicy = "warn") -> None:
         self.chunk_bytes, self.errors = chunk_bytes, errors
