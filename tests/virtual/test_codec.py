@@ -192,3 +192,43 @@ def test_writing_through_the_codec_is_refused(tmp_path) -> None:
     )
     with pytest.raises(c3dxr.C3DError, match="read-only"):
         array[:] = 1.0
+
+
+def test_more_than_65535_frames_in_many_chunks(tmp_path) -> None:
+    """70 000 frames (POINT:LONG_FRAMES and the TRIAL fields) of one point, in runs of 4096
+    frames (64 KiB of 16-byte frames): 18 chunks, the last of 368 frames (70 000 - 17 x 4096)."""
+    rng = np.random.default_rng(8)
+    points = rng.normal(0, 100, (70_000, 1, 3))
+    path = tmp_path / "long.c3d"
+    path.write_bytes(c3d_bytes(points))
+    refs = kerchunk_references(path, chunk_bytes=64 << 10, errors="raise")
+    chunks = sorted(k for k in refs["refs"] if k.startswith("points/") and not k.split("/")[1].startswith("."))
+    assert len(chunks) == 18 and refs["refs"]["points/17.0.0"][2] == 368 * 16
+    store = xr.open_zarr("reference://", storage_options={"fo": refs})
+    assert_same_as_open_dataset(store, c3dxr.open_dataset(path, errors="raise"))
+    np.testing.assert_array_equal(store.points.values, points.astype(np.float32))
+
+
+def test_a_selection_reads_only_the_chunks_it_touches(tmp_path) -> None:
+    """Over HTTP (a Range-honouring server on 127.0.0.1), 1% of a 20 000-frame trial from the
+    middle reads the one chunk it falls in, per data variable, and the small coordinates'
+    header blocks: not the file."""
+    pytest.importorskip("aiohttp", reason="aiohttp (fsspec's https://)")
+    from tests.support.servers import RangeServer
+
+    rng = np.random.default_rng(4)
+    data = c3d_bytes(rng.normal(0, 100, (20_000, 10, 3)), analogs=rng.normal(0, 1, (20_000, 2, 4)))
+    frame_bytes = 4 * (4 * 10 + 2 * 4)  # float words: 4 per point, 1 per sample
+    with RangeServer({"/t.c3d": data}) as server:
+        url = f"{server.url}/t.c3d"
+        refs = kerchunk_references(url, chunk_bytes=1000 * frame_bytes)  # chunks of 1000 frames
+        store = xr.open_zarr("reference://", storage_options={"fo": refs, "remote_options": {"asynchronous": True}})
+        server.served.reset()
+        part = store[["points", "residuals", "camera_masks", "analogs"]].isel(frame=slice(10_100, 10_300)).load()
+        # the four variables read chunk 10 (frames 10 000-10 999) each, and the coordinates loaded
+        # with them their 512-byte header block each
+        data_requests = [r for r in server.served.requests if r[1] != "bytes=0-511"]
+        assert len(data_requests) == 4, server.served.requests
+        assert server.served.bytes_sent <= 4 * 1000 * frame_bytes + 512 * len(store.variables)
+        direct = c3dxr.open_dataset(data).isel(frame=slice(10_100, 10_300))
+        assert_same_as_open_dataset(part, direct[["points", "residuals", "camera_masks", "analogs"]])

@@ -127,12 +127,9 @@ def test_no_codec_drops_out_of_the_references(references) -> None:
         assert zarray["compressor"] is None
 
 
-def test_a_store_read_without_the_codec_fails_loudly(references, tmp_path) -> None:
-    """In a Python whose registries lack c3dxr's entry points, reading fails and says which
-    codec is missing; it does not hand out the stored words as values."""
-    saved = tmp_path / "refs.json"
-    saved.write_text(json.dumps(references))
-    code = f"""
+# A Python whose registries lack c3dxr's entry points (as where c3dxr is not installed); c3dxr
+# itself is not imported, so its modules do not register the codec either
+WITHOUT_THE_CODEC = """
 import importlib.metadata as metadata
 every = metadata.entry_points()  # EntryPoints, or before Python 3.12 a dict of them by group
 every = every if isinstance(every, metadata.EntryPoints) else [e for group in every.values() for e in group]
@@ -140,16 +137,47 @@ others = metadata.EntryPoints([e for e in every if not e.value.startswith("c3dxr
 metadata.entry_points = lambda **select: others.select(**select) if select else others
 import xarray as xr
 try:
-    ds = xr.open_zarr("reference://", storage_options={{"fo": {str(saved)!r}}}, group="subject1/Eb015pi")
+    ds = {opener}
     ds.points.values
 except Exception as error:
     print("refused:", type(error).__name__, error)
 else:
     print("read")
 """
-    child = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+
+
+def _without_the_codec(opener: str, cwd: Path) -> str:
+    code = WITHOUT_THE_CODEC.format(opener=opener)
+    child = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=cwd)
     assert child.returncode == 0, child.stderr
-    assert child.stdout.startswith("refused:") and "c3dxr" in child.stdout, child.stdout
+    return child.stdout.strip().splitlines()[-1]  # the last line: Icechunk logs to stdout before it
+
+
+def test_references_read_without_the_codec_fail_loudly(references, tmp_path) -> None:
+    """Zarr format 2 (numcodecs): reading fails and names the missing codec; it does not hand
+    out the stored words as values."""
+    saved = tmp_path / "refs.json"
+    saved.write_text(json.dumps(references))
+    opener = f'xr.open_zarr("reference://", storage_options={{"fo": {str(saved)!r}}}, group="subject1/Eb015pi")'
+    out = _without_the_codec(opener, tmp_path)
+    assert out.startswith("refused:") and "c3dxr" in out, out
+
+
+def test_icechunk_read_without_the_codec_fails_loudly(tmp_path) -> None:
+    """Zarr format 3 (zarr's registry), the same."""
+    folder = tmp_path / "trials"
+    folder.mkdir()
+    (folder / "t.c3d").write_bytes(c3d_bytes(np.ones((20, 2, 3))))
+    _icechunk_repository(folder, tmp_path / "repo")
+    prefix = f"file://{folder.resolve().as_posix()}/"
+    opener = (
+        "__import__('icechunk').Repository.open(__import__('icechunk').local_filesystem_storage("
+        f"{str(tmp_path / 'repo')!r}), authorize_virtual_chunk_access=__import__('icechunk')"
+        f".containers_credentials({{{prefix!r}: None}})).readonly_session('main').store\n"
+        "    ds = xr.open_zarr(ds, group='t', consolidated=False)"
+    )
+    out = _without_the_codec(opener, tmp_path)
+    assert out.startswith("refused:") and "c3dxr" in out, out
 
 
 def test_a_bad_file_is_skipped_and_named(study, tmp_path) -> None:
