@@ -4,7 +4,7 @@
 writable Icechunk store: its arrays with the metadata of :func:`~.parser.array_metadata`
 (codecs ``[bytes, c3dxr]``), and each chunk as a virtual reference to its byte range in the
 C3D file.  The caller makes the repository (with a virtual chunk container for the files'
-location) and commits the session: docs/virtual.md §4.  The references carry the time of
+location) and commits the session: docs/virtual.md §3.  The references carry the time of
 writing (rounded up to the second) as their checksum, so Icechunk refuses to read a file
 modified afterwards.
 

@@ -1,7 +1,7 @@
 """Virtual-store layer: kerchunk references (zarr format 2) of a trial or of a whole study.
 
 The references are the JSON dict of fsspec's reference file system (``{"version": 1, "refs":
-...}``, docs/virtual.md §3): each array's ``.zarray`` names the ``c3dxr`` filter
+...}``, docs/virtual.md §1): each array's ``.zarray`` names the ``c3dxr`` filter
 (:mod:`.numcodec`) with its configuration, ``.zattrs`` its attributes and dimensions, and
 each chunk key the ``[url, offset, length]`` of its bytes in the C3D file.  Opened with
 ``xr.open_zarr("reference://", storage_options={"fo": refs}, consolidated=False)``, or saved
@@ -123,7 +123,7 @@ def study_references(
     on_error: OnError = "raise",
     storage_options: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Kerchunk references of a study: one group per trial (docs/virtual.md §4).
+    """Kerchunk references of a study: one group per trial (docs/virtual.md §3).
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """Virtual-store layer: the ``c3dxr`` codec in numcodecs' form, for stores of zarr format 2.
 
-Kerchunk references (docs/virtual.md §3) are zarr format 2: each data variable's chunk is a run
+Kerchunk references (docs/virtual.md §1) are zarr format 2: each data variable's chunk is a run
 of frames of the C3D file, and this codec, the array's one filter, decodes it (:mod:`.chunk`)
 to the values' little-endian bytes.  Registered with numcodecs through the ``numcodecs.codecs``
 entry point (``pyproject.toml``), so zarr finds it by its id wherever c3dxr is installed; importing

@@ -2,7 +2,7 @@
 
 :class:`C3DParser` follows VirtualiZarr 2's parser protocol (``parser(url, registry)`` returns
 a ``ManifestStore``), so that ``virtualizarr.open_virtual_dataset(url, parser=C3DParser(),
-registry=registry)`` gives a virtual Dataset of a C3D file (docs/virtual.md §5).  The file is
+registry=registry)`` gives a virtual Dataset of a C3D file (docs/virtual.md §4).  The file is
 read through the registry's object store (:class:`ObjectStoreFile`, ranged reads), described by
 :func:`~.reference.describe_trial`, and each of its arrays becomes a ``ManifestArray``: zarr v3
 metadata whose codecs are ``[bytes, c3dxr]`` (:func:`array_metadata`) and a chunk manifest of
