@@ -18,7 +18,7 @@ import pytest
 import xarray as xr
 
 import c3dxr
-from tests.support.corpus import corpus_path, corpus_rows
+from tests.support.corpus import corpus_params, corpus_path, corpus_rows
 from tests.support.synthetic import c3d_bytes
 from tests.virtual.compare import assert_same_as_open_dataset
 
@@ -83,6 +83,17 @@ def references(study) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", c3dxr.C3DWarning)
         return study_references(study, chunk_bytes=CHUNK_BYTES)
+
+
+@pytest.mark.parametrize("row", corpus_params())
+def test_every_corpus_file_reads_the_same_through_its_references(row) -> None:
+    """Beyond the study's seven: each file of the corpus, quirks repaired, through kerchunk
+    references with 256 KiB chunks (several chunks for the larger files)."""
+    from c3dxr.virtual import kerchunk_references
+
+    direct = _quiet_open(corpus_path(row))
+    refs = kerchunk_references(corpus_path(row), chunk_bytes=256 << 10, errors="ignore")
+    assert_same_as_open_dataset(xr.open_zarr("reference://", storage_options={"fo": refs}), direct)
 
 
 def test_kerchunk_references_of_a_folder_open_to_each_file(study, references) -> None:
