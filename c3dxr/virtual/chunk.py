@@ -47,6 +47,10 @@ from .._records.rotation import RotationDescription
 from ..error import C3DError
 
 CODEC_NAME = "c3dxr"  # the codec's name in zarr's registry and its id in numcodecs'
+READ_ONLY = (  # why both forms of the codec refuse to encode
+    "c3dxr codec: a virtual C3D store is read-only (a chunk is a run of frames that holds every "
+    "variable); write a C3D file with c3dxr.to_c3d"
+)
 
 FRAME_KINDS = ("points", "residuals", "camera_masks", "analogs")
 ROTATION_KINDS = ("rotations", "rotation_reliability")

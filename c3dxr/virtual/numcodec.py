@@ -20,7 +20,7 @@ from numcodecs.compat import ensure_contiguous_ndarray, ndarray_copy
 from numcodecs.registry import register_codec
 
 from ..error import C3DError
-from .chunk import CODEC_NAME, ChunkDecoder
+from .chunk import CODEC_NAME, READ_ONLY, ChunkDecoder
 
 
 class C3DChunkFilter(Codec):
@@ -50,16 +50,41 @@ class C3DChunkFilter(Codec):
         return cls({key: value for key, value in config.items() if key != "id"})
 
     def get_config(self) -> dict[str, Any]:
+        """The filter's ``.zarray`` entry: its id and configuration."""
         return {"id": self.codec_id, **self.configuration}
 
     def decode(self, buf: Any, out: Any = None) -> Any:
+        """The values of a chunk.
+
+        Parameters
+        ----------
+        buf
+            The chunk's bytes in the C3D file (any buffer).
+        out
+            Where to copy the values, if given.
+
+        Returns
+        -------
+        numpy.ndarray
+            The chunk's values, little-endian, of the chunk's whole shape (or ``out``).
+
+        Raises
+        ------
+        C3DError
+            Bytes that are not what the configuration describes (see :meth:`.ChunkDecoder.decode`).
+        """
         values = self._decoder.decode(ensure_contiguous_ndarray(buf).view(np.uint8))
         return values if out is None else ndarray_copy(values, out)
 
     def encode(self, buf: Any) -> Any:
-        raise C3DError(
-            "c3dxr codec: a virtual C3D store is read-only (a chunk is a run of frames that holds every variable); write a C3D file with c3dxr.to_c3d"
-        )
+        """Refused: a chunk is a run of frames that holds every variable.
+
+        Raises
+        ------
+        C3DError
+            Always.
+        """
+        raise C3DError(READ_ONLY)
 
 
 register_codec(C3DChunkFilter)

@@ -24,7 +24,7 @@ from zarr.core.common import JSON, parse_named_configuration
 from zarr.registry import register_codec
 
 from ..error import C3DError
-from .chunk import CODEC_NAME, ChunkDecoder
+from .chunk import CODEC_NAME, READ_ONLY, ChunkDecoder
 
 
 @dataclass(frozen=True)
@@ -50,10 +50,12 @@ class C3DChunkCodec(BytesBytesCodec):
 
     @classmethod
     def from_dict(cls, data: dict[str, JSON]) -> C3DChunkCodec:
+        """The codec of an entry of an array's ``codecs`` metadata (``{"name": "c3dxr", ...}``)."""
         _, configuration = parse_named_configuration(data, CODEC_NAME)
         return cls(configuration=dict(configuration or {}))
 
     def to_dict(self) -> dict[str, JSON]:
+        """The codec's entry in an array's ``codecs`` metadata."""
         return {"name": CODEC_NAME, "configuration": dict(self.configuration)}
 
     def __hash__(self) -> int:
@@ -72,9 +74,7 @@ class C3DChunkCodec(BytesBytesCodec):
         return self._decode_sync(chunk_bytes, chunk_spec)
 
     async def _encode_single(self, chunk_bytes: Buffer, chunk_spec: ArraySpec) -> Buffer | None:
-        raise C3DError(
-            "c3dxr codec: a virtual C3D store is read-only (a chunk is a run of frames that holds every variable); write a C3D file with c3dxr.to_c3d"
-        )
+        raise C3DError(READ_ONLY)
 
     def compute_encoded_size(self, input_byte_length: int, chunk_spec: ArraySpec) -> int:
         raise NotImplementedError("the c3dxr codec's chunks are stored frames, whose size the values do not give")
