@@ -200,24 +200,27 @@ class ChunkDecoder:
                 raise C3DError(f"c3dxr codec configuration: dtype {config['dtype']!r}: {error}") from None
 
     @property
-    def shape(self) -> tuple[int, ...]:
-        """The shape of a decoded chunk."""
-        c = self.config
-        if self.kind == "range":
-            return (max(_field(c, "stop", int) - _field(c, "start", int), 1),)
-        if self.kind == "values":
-            return (max(_field(c, "count", int), 1),)
+    def inner(self) -> tuple[int, ...]:
+        """A frame's shape in this variable (sizes of 0 too), for the frame kinds."""
         if self.kind in ROTATION_KINDS:
-            inner: tuple[int, ...] = (self.section.subsamples, self.section.segments)
-            return (self.frames, *inner, *((4, 4) if self.kind == "rotations" else ()))
+            return (self.section.subsamples, self.section.segments, *((4, 4) if self.kind == "rotations" else ()))
         layout = self.layout
-        inner = {
+        return {
             "points": (layout.point_count, 3),
             "residuals": (layout.point_count,),
             "camera_masks": (layout.point_count,),
             "analogs": (layout.subsamples, layout.channel_count),
         }[self.kind]
-        return (self.frames, *(max(n, 1) for n in inner))
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """The shape of a decoded chunk (at least 1 along every dimension, as zarr's chunks)."""
+        c = self.config
+        if self.kind == "range":
+            return (max(_field(c, "stop", int) - _field(c, "start", int), 1),)
+        if self.kind == "values":
+            return (max(_field(c, "count", int), 1),)
+        return (self.frames, *(max(n, 1) for n in self.inner))
 
     def decode(self, data: bytes | memoryview | np.ndarray) -> np.ndarray:
         """The values of one chunk from its bytes in the file, as a little-endian array of
@@ -232,14 +235,14 @@ class ChunkDecoder:
         buffer = np.ascontiguousarray(np.frombuffer(data, dtype=np.uint8)).data
         if self.kind in ("range", "values"):
             return self._coordinate(buffer)
-        count, rest = divmod(len(buffer), max(self.frame_bytes, 1))
+        count, rest = divmod(len(buffer), self.frame_bytes) if self.frame_bytes else (0, len(buffer))
         if rest or count > self.frames:
             raise C3DError(
                 f"c3dxr codec: a chunk of {len(buffer)} bytes is not 1 to {self.frames} whole frames of {self.frame_bytes} bytes (the references do not match the file)"
             )
         fill = 0 if self.kind == "camera_masks" else np.nan
         out = np.full(self.shape, fill, dtype=self.dtype.newbyteorder("="))
-        if count:
+        if count and all(self.inner):  # a variable of no points or channels has nothing to decode
             self._frames(buffer, count, out[:count])
         return out.astype(self.dtype, copy=False)
 
@@ -251,8 +254,7 @@ class ChunkDecoder:
             return
         raw = np.frombuffer(buffer, dtype=self.layout.dtype, count=count)
         if self.kind == "analogs":
-            if self.layout.channel_count and self.layout.subsamples:
-                decode_analogs(raw["analogs"], self.layout, self.analog_scale, self.analog_offset, self.gen_scale, out)
+            decode_analogs(raw["analogs"], self.layout, self.analog_scale, self.analog_offset, self.gen_scale, out)
         elif self.kind == "points":
             decode_coordinates(raw["points"], self.layout, self.point_scale, out)
         else:

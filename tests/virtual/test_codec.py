@@ -7,6 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import xarray as xr
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import c3dxr
 from tests.support.synthetic import c3d_bytes
@@ -232,3 +234,40 @@ def test_a_selection_reads_only_the_chunks_it_touches(tmp_path) -> None:
         assert server.served.bytes_sent <= 4 * 1000 * frame_bytes + 512 * len(store.variables)
         direct = c3dxr.open_dataset(data).isel(frame=slice(10_100, 10_300))
         assert_same_as_open_dataset(part, direct[["points", "residuals", "camera_masks", "analogs"]])
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    kind=st.sampled_from(chunk.KINDS),
+    processor=st.sampled_from(["intel", "dec", "mips"]),
+    storage=st.sampled_from(["float", "integer"]),
+    points=st.integers(0, 3),
+    channels=st.integers(0, 3),
+    frames=st.integers(1, 4),
+    data=st.binary(max_size=300),
+)
+def test_any_bytes_decode_or_are_refused(kind, processor, storage, points, channels, frames, data) -> None:
+    """Whatever bytes a reference points at, a decoder gives a chunk of its shape and dtype or
+    raises C3DError: never another exception."""
+    config = {
+        "kind": kind,
+        "processor": processor,
+        "storage": storage,
+        "points": points,
+        "subsamples": 2,
+        "channels": channels,
+        "segments": 2,
+        "frames": frames,
+        "point_scale": -1.0 if storage == "float" else 0.1,
+        "analog_scale": [0.5] * channels,
+        "analog_offset": [1.0] * channels,
+        "gen_scale": 2.0,
+        **({"dtype": "<U3", "count": 2, "strings": ["ab", "c"]} if kind == "values" else {}),
+        **({"dtype": "<f8", "start": 1, "stop": 4, "divisor": 50.0} if kind == "range" else {}),
+    }
+    decoder = chunk.ChunkDecoder(config)
+    try:
+        values = decoder.decode(data)
+    except c3dxr.C3DError:
+        return
+    assert values.shape == decoder.shape and values.dtype == decoder.dtype
