@@ -291,6 +291,11 @@ def test_virtualizarr_parser(study, tmp_path) -> None:
         back = xr.open_zarr("reference://", storage_options={"fo": refs}, consolidated=False, mask_and_scale=False)
         for variable in ("points", "residuals", "camera_masks", "analogs"):
             assert back[variable].values.tobytes() == direct[variable].values.tobytes(), (name, variable)
+    (tmp_path / "not.c3d").write_bytes(b"hello world" * 10)
+    with pytest.raises(c3dxr.C3DError, match="not the C3D key 0x50"):
+        C3DParser()(f"file://{(tmp_path / 'not.c3d').as_posix()}", registry)
+    with pytest.raises(FileNotFoundError, match="no such file"):
+        C3DParser()(f"file://{(tmp_path / 'missing.c3d').as_posix()}", registry)
 
 
 def test_attributes_are_plain_json(references) -> None:
