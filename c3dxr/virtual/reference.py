@@ -92,7 +92,8 @@ def file_url(target: str | os.PathLike[str]) -> str:
     path = local_path(target)
     if path is None:
         raise TypeError(f"a virtual store references files by path or URL, not {type(target).__name__}")
-    return "file://" + Path(os.path.abspath(path)).as_posix()
+    posix = Path(os.path.abspath(path)).as_posix()
+    return "file://" + (posix if posix.startswith("/") else "/" + posix)  # file:///C:/... on Windows
 
 
 def describe_trial(
