@@ -270,18 +270,30 @@ class ChunkDecoder:
             raise C3DError(
                 "c3dxr codec: a coordinate's chunk is not the header block of a C3D file (byte 1 is not 0x50): the references do not match the file"
             )
+        values = self.values()
+        out = np.zeros(self.shape, dtype=self.dtype)
+        out[: values.size] = values
+        return out
+
+    def values(self) -> np.ndarray:
+        """The values a range or values configuration holds (no bytes needed).
+
+        Raises
+        ------
+        C3DError
+            A frame kind, which needs the chunk's bytes, or values that are not ``count`` many.
+        """
         c = self.config
         if self.kind == "range":
             values = np.arange(_field(c, "start", int), _field(c, "stop", int), dtype=self.dtype)
             divisor = c.get("divisor")
-            if divisor is not None:
-                values = values / np.asarray(divisor, dtype=self.dtype)
-        elif "strings" in c:
+            return values if divisor is None else values / np.asarray(divisor, dtype=self.dtype)
+        if self.kind != "values":
+            raise C3DError(f"c3dxr codec: {self.kind} values are decoded from the file's frames")
+        if "strings" in c:
             values = np.array(_field(c, "strings", list), dtype=self.dtype)
         else:
             values = np.frombuffer(base64.b64decode(_field(c, "base64", str)), dtype=self.dtype)
-        if self.kind == "values" and values.size != _field(c, "count", int):
+        if values.size != _field(c, "count", int):
             raise C3DError(f"c3dxr codec configuration: {values.size} values, count says {c['count']}")
-        out = np.zeros(self.shape, dtype=self.dtype)
-        out[: values.size] = values
-        return out
+        return values

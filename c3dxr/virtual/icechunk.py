@@ -1,10 +1,11 @@
-"""Virtual-store layer: a study written into an Icechunk repository, every chunk virtual.
+"""Virtual-store layer: a study written into an Icechunk repository, its frames as virtual chunks.
 
 :func:`study_to_icechunk` writes each trial of a study (:mod:`.study`) as a zarr v3 group of a
 writable Icechunk store: its arrays with the metadata of :func:`~.parser.array_metadata`
 (codecs ``[bytes, c3dxr]``), and each chunk as a virtual reference to its byte range in the
-C3D file.  The caller makes the repository (with a virtual chunk container for the files'
-location) and commits the session: docs/virtual.md §3.  The references carry the time of
+C3D file; the small coordinates the description holds (labels, scales, events) are written as
+real chunks, with no codec.  The caller makes the repository (with a virtual chunk container
+for the files' location) and commits the session: docs/virtual.md §3.  The references carry the time of
 writing (rounded up to the second) as their checksum, so Icechunk refuses to read a file
 modified afterwards.
 
@@ -36,7 +37,7 @@ def study_to_icechunk(
     on_error: OnError = "raise",
     storage_options: dict[str, Any] | None = None,
 ) -> list[str]:
-    """Write a study into an Icechunk store: one group per trial, every chunk a virtual reference.
+    """Write a study into an Icechunk store: one group per trial, its frames virtual references.
 
     Parameters
     ----------
@@ -89,21 +90,26 @@ def study_to_icechunk(
         group.attrs.update(trial.attrs)
         for array_name, array in trial.arrays.items():
             metadata = array_metadata(array)
+            held = array.held_values  # small coordinates: written as they are, no codec
             with warnings.catch_warnings():  # fixed-length strings: see array_metadata
                 warnings.simplefilter("ignore", UnstableSpecificationWarning)
-                group.create_array(
+                created = group.create_array(
                     array_name,
                     shape=metadata.shape,
                     dtype=metadata.data_type,
                     chunks=metadata.chunks,
                     fill_value=metadata.fill_value,
                     serializer=metadata.codecs[0],
-                    compressors=metadata.codecs[1:],
+                    compressors=None if held is not None else metadata.codecs[1:],
                     filters=None,
                     dimension_names=metadata.dimension_names,
                     attributes=metadata.attributes,
                     overwrite=True,
                 )
+            if held is not None:
+                if held.size:
+                    created[...] = held
+                continue
             chunks = [
                 icechunk.VirtualChunkSpec(list(index), trial.url, offset, length, last_updated_at_checksum=written)
                 for index, (offset, length) in array.refs.items()

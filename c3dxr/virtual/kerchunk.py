@@ -3,7 +3,8 @@
 The references are the JSON dict of fsspec's reference file system (``{"version": 1, "refs":
 ...}``, docs/virtual.md §1): each array's ``.zarray`` names the ``c3dxr`` filter
 (:mod:`.numcodec`) with its configuration, ``.zattrs`` its attributes and dimensions, and
-each chunk key the ``[url, offset, length]`` of its bytes in the C3D file.  Opened with
+each chunk key the ``[url, offset, length]`` of its bytes in the C3D file; the small
+coordinates the description holds (labels, scales, events) are inlined, plain zarr.  Opened with
 ``xr.open_zarr("reference://", storage_options={"fo": refs}, consolidated=False)``, or saved
 as JSON and named by its path as ``fo``.
 
@@ -12,6 +13,7 @@ Imports: the standard library, numpy, :mod:`.reference` and :mod:`.study`.
 
 from __future__ import annotations
 
+import base64
 import json
 import os
 from collections.abc import Iterable
@@ -31,7 +33,9 @@ def _json(value: Any) -> str:
 
 
 def _array_refs(prefix: str, array: VirtualArray, url: str) -> dict[str, Any]:
-    fill = array.fill_value
+    """The entries of one array: its metadata, and its chunks' references (or, for the values
+    the description holds, the chunk itself, inlined as kerchunk does: ``base64:...``)."""
+    fill, held = array.fill_value, array.held_values
     zarray = {
         "zarr_format": 2,
         "shape": list(array.shape),
@@ -41,7 +45,7 @@ def _array_refs(prefix: str, array: VirtualArray, url: str) -> dict[str, Any]:
         # otherwise mask (a camera mask of 0 is a value, not a gap)
         "fill_value": "NaN" if isinstance(fill, float) and np.isnan(fill) else None,
         "order": "C",
-        "filters": [{"id": CODEC_NAME, **array.codec}],
+        "filters": None if held is not None else [{"id": CODEC_NAME, **array.codec}],
         "compressor": None,
         "dimension_separator": ".",
     }
@@ -49,6 +53,10 @@ def _array_refs(prefix: str, array: VirtualArray, url: str) -> dict[str, Any]:
         f"{prefix}.zarray": _json(zarray),
         f"{prefix}.zattrs": _json({**array.attrs, "_ARRAY_DIMENSIONS": list(array.dims)}),
     }
+    if held is not None:
+        if held.size:
+            refs[f"{prefix}0"] = "base64:" + base64.b64encode(held.astype(array.dtype).tobytes()).decode("ascii")
+        return refs
     for index, (offset, length) in array.refs.items():
         refs[prefix + ".".join(str(i) for i in index)] = [url, offset, length]
     return refs

@@ -6,7 +6,8 @@ describes every variable of it as a :class:`VirtualArray`: dimensions, shape, ch
 fill value, plain-JSON attributes, the ``c3dxr`` codec's configuration (:mod:`.chunk`) and the
 byte range in the file of each chunk.  The data variables' chunks are runs of whole frames
 (every variable of a run references the same bytes); the coordinates' single chunk is the
-header block, their values held by the configuration.  The writers (:mod:`.kerchunk`,
+header block, their values held by the configuration (frame numbers and times as a range),
+which the writers that keep bytes of their own write as they are (:attr:`VirtualArray.held_values`).  The writers (:mod:`.kerchunk`,
 :mod:`.parser` for VirtualiZarr, :mod:`.icechunk`) turn a :class:`VirtualTrial` into their
 format; none of them reads the frames.
 
@@ -29,7 +30,15 @@ from .._records.header import BLOCK
 from .._records.reader import C3DFile
 from .._records.source import ByteSource, is_url, local_path
 from ..error import C3DError, ErrorPolicy
-from .chunk import FRAME_KINDS, ROTATION_KINDS, frames_config, range_config, rotations_config, values_config
+from .chunk import (
+    FRAME_KINDS,
+    ROTATION_KINDS,
+    ChunkDecoder,
+    frames_config,
+    range_config,
+    rotations_config,
+    values_config,
+)
 
 CHUNK_BYTES = 8 << 20  # stored bytes of a data variable's chunk (a run of whole frames)
 
@@ -45,6 +54,14 @@ class VirtualArray:
     codec: dict[str, Any]  # the c3dxr codec's configuration
     attrs: dict[str, Any] = field(default_factory=dict)
     refs: dict[tuple[int, ...], tuple[int, int]] = field(default_factory=dict)  # chunk index -> (offset, length)
+
+    @property
+    def held_values(self) -> np.ndarray | None:
+        """The values of a coordinate the description holds (labels, scales, events: the
+        ``values`` kind), which a store that keeps bytes of its own writes as they are; None for
+        the arrays read from the file (data variables, and frame numbers and times, ranges as
+        long as the recording)."""
+        return ChunkDecoder(self.codec).values() if self.codec["kind"] == "values" else None
 
     @property
     def fill_value(self) -> Any:

@@ -122,20 +122,29 @@ def test_saved_references_and_a_1_percent_read(study, references, tmp_path) -> N
 
 
 def test_no_codec_drops_out_of_the_references(references) -> None:
-    """Every array of every trial names the c3dxr filter, with the kind that decodes it."""
-    arrays = {k[: -len("/.zarray")]: json.loads(v) for k, v in references["refs"].items() if k.endswith("/.zarray")}
-    assert arrays
+    """Every array that references bytes of a C3D file names the c3dxr filter, with the kind
+    that decodes it: the data variables their own, frame numbers and times a range.  The only
+    arrays without it are the small coordinates held inline (plain zarr, base64 chunks), none
+    of which references the file."""
+    refs = references["refs"]
+    arrays = {k[: -len("/.zarray")]: json.loads(v) for k, v in refs.items() if k.endswith("/.zarray")}
+    data_variables = ("points", "residuals", "camera_masks", "analogs", "rotations", "rotation_reliability")
+    seen = set()
     for key, zarray in arrays.items():
-        (codec,) = zarray["filters"]
         variable = key.rsplit("/", 1)[-1]
+        seen.add(variable)
+        chunks = {k: v for k, v in refs.items() if k.startswith(key + "/") and not k.rsplit("/", 1)[-1].startswith(".")}
+        assert zarray["compressor"] is None, key
+        if zarray["filters"] is None:  # held inline: one base64 chunk, or none for an empty array
+            assert variable not in data_variables + ("frame",), key
+            assert all(isinstance(v, str) and v.startswith("base64:") for v in chunks.values()), key
+            assert len(chunks) == (1 if zarray["shape"][0] else 0), key
+            continue
+        (codec,) = zarray["filters"]
         assert codec["id"] == "c3dxr", key
-        expected = (
-            variable
-            if variable in ("points", "residuals", "camera_masks", "analogs", "rotations", "rotation_reliability")
-            else None
-        )
-        assert codec["kind"] == expected if expected else codec["kind"] in ("range", "values"), key
-        assert zarray["compressor"] is None
+        assert codec["kind"] == (variable if variable in data_variables else "range"), key
+        assert all(isinstance(v, list) and len(v) == 3 for v in chunks.values()), key  # [url, offset, length]
+    assert {"points", "residuals", "camera_masks", "analogs", "rotations", "frame", "time", "point"} <= seen
 
 
 # A Python whose registries lack c3dxr's entry points (as where c3dxr is not installed); c3dxr
@@ -259,9 +268,10 @@ def test_icechunk_repository_of_a_folder(study, tmp_path) -> None:
     for name, path in _trials(study).items():
         opened = xr.open_zarr(store, group=name, consolidated=False)
         assert_same_as_open_dataset(opened, _quiet_open(path))
-        for variable in opened.variables:  # the codec is in every array's metadata
+        for variable in opened.variables:  # the codec is in every array that references the file
             codecs = [c.to_dict()["name"] for c in zarr.open_array(store, path=f"{name}/{variable}").metadata.codecs]
-            assert codecs == ["bytes", "c3dxr"], (name, variable)
+            referenced = variable in opened.data_vars or variable in ("frame", "time")
+            assert codecs == (["bytes", "c3dxr"] if referenced else ["bytes"]), (name, variable)
 
 
 @pytest.mark.filterwarnings(UNSTABLE_STRINGS)
