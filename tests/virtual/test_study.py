@@ -215,14 +215,16 @@ def test_a_bad_file_is_skipped_and_named(study, tmp_path) -> None:
 
 
 def test_a_store_writes_back_the_same_c3d_file(study, references, tmp_path) -> None:
-    """c3dxr.to_c3d of a store's Dataset writes the bytes that to_c3d of open_dataset's does: the
-    attributes, plain lists in the store, still carry every parameter."""
+    """c3dxr.to_c3d of a store's Dataset writes the bytes that to_c3d of open_dataset's Dataset
+    does once its link to the file is dropped: the attributes, plain lists in the store, still
+    carry every parameter.  (With the link, ``encoding["c3d_source_path"]``, the writer keeps the
+    file's own float words where several decode to the same value: a store has no such link.)"""
     for name, path in _trials(study).items():
         store = xr.open_zarr("reference://", storage_options={"fo": references}, group=name)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", c3dxr.C3DWarning)
             c3dxr.to_c3d(store, tmp_path / "from-store.c3d", overwrite=True)
-            c3dxr.to_c3d(_quiet_open(path), tmp_path / "from-file.c3d", overwrite=True)
+            c3dxr.to_c3d(_quiet_open(path).load().drop_encoding(), tmp_path / "from-file.c3d", overwrite=True)
         assert (tmp_path / "from-store.c3d").read_bytes() == (tmp_path / "from-file.c3d").read_bytes(), name
 
 
