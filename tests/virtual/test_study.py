@@ -310,13 +310,15 @@ def test_virtualizarr_parser(study, tmp_path) -> None:
         C3DParser()(f"file://{(tmp_path / 'missing.c3d').as_posix()}", registry)
 
 
-def test_attributes_are_plain_json(references) -> None:
+def test_attributes_are_plain_json(study, references) -> None:
     """The Dataset's attributes, parameters included, are JSON values in the references (no
-    numpy types that a reference tool would turn into strings)."""
+    numpy types that a reference tool would turn into strings), and the parameter layout is
+    the one open_dataset gives."""
     attrs = json.loads(references["refs"]["subject1/Eb015pi/.zattrs"])
     assert attrs["POINT:RATE"] == 50.0 and attrs["c3d_processor"] == "intel"
     assert isinstance(attrs["ANALOG:SCALE"], list) and all(isinstance(v, float) for v in attrs["ANALOG:SCALE"])
-    assert json.loads(attrs["c3d_parameters"])["version"] == 1
+    with c3dxr.open_dataset(study / "subject1" / "Eb015pi.c3d") as direct:
+        assert attrs["c3d_parameters"] == direct.attrs["c3d_parameters"]
 
 
 def test_references_of_a_bucket(tmp_path) -> None:
