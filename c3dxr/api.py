@@ -10,6 +10,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ._model.chunking import chunk_dataset
 from ._model.decode import dataset_from_file
 from ._model.encode import records_from_dataset
 from ._records.reader import C3DFile
@@ -75,19 +76,15 @@ def open_dataset(
         ``source`` is none of the kinds above.
     """
     if chunks is not None:
-        import xarray as xr
-
         require("dask", "open_dataset(chunks=...)")
-        if isinstance(source, (bytes, bytearray)):
-            source = memoryview(source)  # xarray takes bytes for a path when it tokenizes the chunks
-        return xr.open_dataset(
-            source,
-            engine="c3d",
-            chunks=chunks,
-            errors=errors,
-            drop_variables=drop_variables,
-            storage_options=storage_options,
-        )
+        from dask.base import tokenize
+
+        lazy = open_dataset(source, errors=errors, drop_variables=drop_variables, storage_options=storage_options)
+        path = local_path(source)
+        stat = os.stat(path) if path is not None else None
+        identity = (os.path.abspath(path), stat.st_mtime_ns, stat.st_size) if stat is not None else source
+        token = tokenize(identity, errors, sorted(drop_variables or ()), storage_options, chunks)
+        return chunk_dataset(lazy, chunks, token=token)
     c3d = C3DFile.open(source, errors=errors, storage_options=storage_options)
     try:
         ds = dataset_from_file(c3d)

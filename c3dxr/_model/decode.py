@@ -35,7 +35,7 @@ from .attributes import (
     unique_labels,
 )
 from .layout import HEADER_ATTR, LAYOUT_ATTR, dump_layout
-from .lazy import FrameSource, lazy_variable
+from .lazy import FrameSource, lazy_variable, natural_frames
 from .rotation import rotation_variables
 from .words import SOURCE_ENCODING
 
@@ -123,7 +123,13 @@ class _Builder:
         point_types = self._point_types(point_labels, point_units[0])
         coords: dict[str, Any] = {
             "frame": frames,
-            "time": ("frame", time, {"units": "s", "long_name": "time of the frame on the EVENT:TIMES clock"}),
+            "time": xr.Variable(
+                "frame",
+                time,
+                {"units": "s", "long_name": "time of the frame on the EVENT:TIMES clock"},
+                # chunked as the data variables are (xarray chunks every variable on its own)
+                encoding={"preferred_chunks": {"frame": natural_frames(d)}},
+            ),
             "point": ("point", _string_coord(point_index)),
             # right after point: a plot's title (the scalar coordinates of one point) names them first
             **point_types,
@@ -249,7 +255,9 @@ class _Builder:
         rotation = self.c3d.rotations
         if rotation is None:
             return None
-        variables = rotation_variables(self.c3d.source, rotation, self.c3d.data.frame_count)
+        variables = rotation_variables(
+            self.c3d.source, rotation, self.c3d.data.frame_count, natural_frames(self.c3d.data)
+        )
         labels = self.per_item("ROTATION", "LABELS", rotation.segments, "segment", "")
         descriptions = self.per_item("ROTATION", "DESCRIPTIONS", rotation.segments, "segment_description", "")
         self.consume("ROTATION", ["USED", "DATA_START"], "segment")

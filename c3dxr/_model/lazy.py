@@ -32,6 +32,7 @@ from .._records.source import ByteSource
 
 BLOCK_BYTES = 8 << 20  # stored bytes being decoded at a time, over all threads: bounds a read's temporaries
 CHUNK_BYTES = 64 << 20  # stored bytes per natural dask chunk
+GAP_BYTES = 64 << 10  # stored bytes between two frames asked for that one read may take in
 WORDS_BYTES = 32 << 20  # point words kept for the other point variables (a few percent of a load)
 
 VARIABLES: dict[str, tuple[tuple[str, ...], np.dtype]] = {
@@ -157,30 +158,34 @@ class FrameArray(BackendArray):
         self.dtype = VARIABLES[variable][1]
 
     def __getitem__(self, key: indexing.ExplicitIndexer) -> np.ndarray:
-        return indexing.explicit_indexing_adapter(key, self.shape, indexing.IndexingSupport.BASIC, self._read)
+        return indexing.explicit_indexing_adapter(key, self.shape, indexing.IndexingSupport.OUTER, self._read)
 
-    def _read(self, key: tuple[int | slice, ...]) -> np.ndarray:
+    def _read(self, key: tuple[Any, ...]) -> np.ndarray:
+        """The outer selection ``key`` (an int, a slice or an array of frames, then the same per
+        other dimension): the frames asked for are read in the pieces :func:`frame_pieces` makes
+        of them, each decoded straight into its rows of the output."""
         frame_key, rest = key[0], key[1:]
-        frames = np.arange(self.shape[0])[frame_key]
-        selected = np.atleast_1d(frames)
-        contiguous = isinstance(frame_key, int) or frame_key.step in (None, 1)
+        frames, inverse = selected_frames(frame_key, self.shape[0])
         inner = self._decode(self.source.read(0, 0), rest).shape[1:]
-        out = np.empty((len(selected), *inner), dtype=self.dtype)
-        step = self.source.block_frames()
+        out = np.empty((len(frames), *inner), dtype=self.dtype)
+        pieces = frame_pieces(frames, self.source.data.layout.frame_bytes, self.source.block_frames())
 
-        def block(at: int) -> None:
-            chosen = selected[at : at + step]
-            low, high = int(chosen.min()), int(chosen.max()) + 1
+        def piece(at: int) -> None:
+            first, end = pieces[at]
+            chosen = frames[first:end]
+            low, high = int(chosen[0]), int(chosen[-1]) + 1
             raw = self.source.read(low, high)
-            if contiguous:
-                self._decode(raw, rest, out[at : at + len(chosen)], (low, high))
+            if high - low == end - first:  # every frame of the range: decoded in place
+                self._decode(raw, rest, out[first:end], (low, high))
             else:
-                self._decode(raw[chosen - low], rest, out[at : at + len(chosen)])
+                self._decode(raw[chosen - low], rest, out[first:end])
             del raw
             self.source.release(low, high)
 
-        threads.side_by_side(block, range(0, len(selected), step))
-        return out[0] if np.ndim(frames) == 0 else out
+        threads.side_by_side(piece, range(len(pieces)))
+        if inverse is not None:
+            out = out[inverse]
+        return out[0] if isinstance(frame_key, (int, np.integer)) else out
 
     def _decode(
         self,
@@ -194,13 +199,13 @@ class FrameArray(BackendArray):
         data = self.source.data
         if self.variable == "analogs":
             channel = rest[1] if len(rest) > 1 else slice(None)
-            samples = raw["analogs"][(slice(None),) + tuple(rest)]
+            samples = outer(raw["analogs"], rest)
             scale, offset = data.analog_scale[channel], data.analog_offset[channel]
             return decode_analogs(samples, data.layout, scale, offset, data.gen_scale, out)
         point = rest[0] if rest else slice(None)
         records = raw["points"][:, point]
         # a whole block of whole frames shares its words between the point variables
-        shared = block if point == slice(None) else None
+        shared = block if _whole(point) else None
         if self.variable in ("residuals", "camera_masks"):
             if shared is not None:
                 words = self.source.words(*shared, records)
@@ -213,7 +218,7 @@ class FrameArray(BackendArray):
         owner = shared is not None and self.source.claim(*shared)
         try:
             axis = tuple(rest[1:])
-            if not axis or axis == (slice(None),):
+            if all(_whole(k) for k in axis):
                 decoded = decode_coordinates(records, data.layout, data.scale, out, words)
             else:
                 decoded = decode_coordinates(records, data.layout, data.scale, words=words)[(Ellipsis,) + axis]
@@ -228,14 +233,102 @@ class FrameArray(BackendArray):
         return out
 
 
+def _whole(key: Any) -> bool:
+    """Whether an index of one dimension takes all of it (``slice(None)``)."""
+    return isinstance(key, slice) and key == slice(None)
+
+
+def outer(array: np.ndarray, keys: tuple[Any, ...]) -> np.ndarray:
+    """``array`` (frames first) indexed by one key per following dimension, each on its own
+    (outer indexing: two arrays of indices select their product, as xarray means them)."""
+    axis = 1
+    for key in keys:
+        array = array[(slice(None),) * axis + (key,)]
+        axis += 0 if isinstance(key, (int, np.integer)) else 1
+    return array
+
+
+def selected_frames(key: Any, count: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """The frames an outer key of the frame dimension asks for, increasing and each once, and
+    the positions that put them back in the key's order (None when they are in it).
+
+    Parameters
+    ----------
+    key
+        An int, a slice, or an array of frame indices (as xarray's outer indexing passes them:
+        not negative, not decreasing).
+    count
+        Frames in the file.
+
+    Returns
+    -------
+    tuple
+        (frames, inverse): ``frames[inverse]`` are the key's frames in its order.
+    """
+    if isinstance(key, slice):
+        start, stop, step = key.indices(count)
+        frames = np.arange(start, stop, step, dtype=np.int64)
+        return (frames, None) if step > 0 else (frames[::-1], np.arange(len(frames))[::-1])
+    frames = np.atleast_1d(np.asarray(key, dtype=np.int64))
+    frames = np.where(frames < 0, frames + count, frames)
+    if len(frames) < 2 or bool((np.diff(frames) > 0).all()):
+        return frames, None
+    unique, inverse = np.unique(frames, return_inverse=True)
+    return unique, inverse.reshape(-1)
+
+
+def frame_pieces(frames: np.ndarray, frame_bytes: int, span: int) -> list[tuple[int, int]]:
+    """Pieces of the increasing ``frames``, as (first, end) positions in it, each read in one
+    range: a run of frames next to each other is one piece, and runs closer than GAP_BYTES of
+    stored frames join one (reading the few frames between costs less than another request);
+    no piece spans more than ``span`` frames (a decoded block's bounded temporaries).
+
+    Parameters
+    ----------
+    frames
+        Frame indices, increasing.
+    frame_bytes
+        Stored bytes of one frame.
+    span
+        Most frames one piece may range over (its first to its last, inclusive).
+
+    Returns
+    -------
+    list of tuple
+        (first, end) positions in ``frames``, covering it in order.
+    """
+    gap = GAP_BYTES // max(frame_bytes, 1)  # frames a piece may skip between two asked for
+    breaks = np.flatnonzero(np.diff(frames) > gap + 1) + 1
+    bounds = np.r_[0, breaks, len(frames)]
+    pieces = []
+    for first, end in zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True):
+        while first < end:
+            stop = first + int(np.searchsorted(frames[first:end], frames[first] + max(span, 1)))
+            pieces.append((first, stop))
+            first = stop
+    return pieces
+
+
+def natural_frames(data: DataDescription) -> int:
+    """Frames per natural chunk of a file: CHUNK_BYTES of stored frames (at least 1, at most
+    the file's frames).  Every variable along ``frame`` advertises it."""
+    per_chunk = max(1, CHUNK_BYTES // max(data.layout.frame_bytes, 1))
+    return max(1, min(per_chunk, data.frame_count))
+
+
+def preferred_chunks(dims: tuple[str, ...], shape: tuple[int, ...], frames: int) -> dict[str, int]:
+    """The ``preferred_chunks`` encoding of a variable along ``frame``: ``frames`` per chunk,
+    whole along every other dimension (at least 1: dask cannot size a chunk of 0)."""
+    chunks = {dim: max(size, 1) for dim, size in zip(dims, shape, strict=True)}
+    chunks["frame"] = frames
+    return chunks
+
+
 def lazy_variable(source: FrameSource, variable: str, attrs: dict[str, Any] | None = None) -> Any:
     """An xarray Variable of the file's data, decoded on access (natural chunks advertised)."""
     import xarray as xr
 
     backend = FrameArray(source, variable)
     dims = VARIABLES[variable][0]
-    per_chunk = max(1, CHUNK_BYTES // max(source.data.layout.frame_bytes, 1))
-    # whole along every other dimension (at least 1: dask cannot size a chunk of 0)
-    chunks = {dim: max(size, 1) for dim, size in zip(dims, backend.shape, strict=True)}
-    chunks["frame"] = min(per_chunk, chunks["frame"])
+    chunks = preferred_chunks(dims, backend.shape, natural_frames(source.data))
     return xr.Variable(dims, indexing.LazilyIndexedArray(backend), attrs, encoding={"preferred_chunks": chunks})

@@ -3,7 +3,8 @@
 An xarray BackendArray over the ROTATION section (:class:`~c3dxr._records.rotation.RotationDescription`)
 that reads and decodes only the frames asked for, through the file's byte source (which
 refuses a file that changed since it was opened).  Frames past the stored ones (a short
-section) read as NaN.  Imports: numpy, xarray's backend classes and the record layer.
+section) read as NaN.  Imports: numpy, xarray's backend classes, the record layer and
+:mod:`c3dxr._model.lazy` (the frame selection and chunks every lazy variable shares).
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from xarray.core import indexing
 
 from .._records.rotation import RotationDescription
 from .._records.source import ByteSource
+from . import lazy
+from .lazy import frame_pieces, outer, preferred_chunks, selected_frames
 
 DIMS = {
     "rotations": ("frame", "rotation_subsample", "segment", "row", "column"),
@@ -33,33 +36,47 @@ class RotationArray(BackendArray):
         self.dtype = np.dtype(np.float32)
 
     def __getitem__(self, key: indexing.ExplicitIndexer) -> np.ndarray:
-        return indexing.explicit_indexing_adapter(key, self.shape, indexing.IndexingSupport.BASIC, self._read)
+        return indexing.explicit_indexing_adapter(key, self.shape, indexing.IndexingSupport.OUTER, self._read)
 
     def _stored(self, start: int, stop: int) -> bytes | memoryview:
         """The bytes of stored frames ``start:stop`` (clipped to the stored ones); the source
         refuses a file that changed since it was opened (C3DError)."""
         return self.source.read(*self.section.span(start, stop))
 
-    def _read(self, key: tuple[int | slice, ...]) -> np.ndarray:
+    def _read(self, key: tuple[Any, ...]) -> np.ndarray:
+        """The outer selection ``key``: the stored frames asked for read in the pieces
+        :func:`~c3dxr._model.lazy.frame_pieces` makes of them (frames alone, not the ones
+        between), the others NaN."""
         frame_key, rest = key[0], key[1:]
-        frames = np.atleast_1d(np.arange(self.shape[0])[frame_key])
+        frames, inverse = selected_frames(frame_key, self.shape[0])
         out = np.full((len(frames), *self.shape[1:]), np.nan, dtype=self.dtype)
-        held = frames < self.section.frame_count
-        if held.any():
-            low, high = int(frames[held].min()), int(frames[held].max()) + 1
-            matrices, reliability = self.section.decode(self._stored(low, high))
+        held = int(np.searchsorted(frames, self.section.frame_count))  # frames[:held] are stored
+        span = max(1, lazy.BLOCK_BYTES // max(self.section.frame_bytes, 1))  # bounded temporaries
+        for first, end in frame_pieces(frames[:held], self.section.frame_bytes, span):
+            chosen = frames[first:end]
+            low = int(chosen[0])
+            matrices, reliability = self.section.decode(self._stored(low, int(chosen[-1]) + 1))
             values = matrices if self.variable == "rotations" else reliability
-            out[held] = values[frames[held] - low]
-        out = out[(slice(None),) + tuple(rest)]
-        return out[0] if isinstance(frame_key, (int, np.integer)) else out
+            out[first:end] = values[chosen - low]
+        if inverse is not None:
+            out = out[inverse]
+        out = outer(out, rest)
+        if isinstance(frame_key, (int, np.integer)):
+            return out[0]
+        return out
 
 
-def rotation_variables(source: ByteSource, section: RotationDescription, frame_count: int) -> dict[str, Any]:
-    """The two lazy Variables of the ROTATION section, ``frame_count`` frames long."""
+def rotation_variables(
+    source: ByteSource, section: RotationDescription, frame_count: int, chunk_frames: int
+) -> dict[str, Any]:
+    """The two lazy Variables of the ROTATION section, ``frame_count`` frames long, advertising
+    ``chunk_frames`` frames per chunk (the file's natural chunk, shared by every variable along
+    ``frame``)."""
     import xarray as xr
 
     out = {}
     for variable, dims in DIMS.items():
         backend = RotationArray(source, section, frame_count, variable)
-        out[variable] = xr.Variable(dims, indexing.LazilyIndexedArray(backend))
+        encoding = {"preferred_chunks": preferred_chunks(dims, backend.shape, chunk_frames)}
+        out[variable] = xr.Variable(dims, indexing.LazilyIndexedArray(backend), encoding=encoding)
     return out

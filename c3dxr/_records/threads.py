@@ -2,7 +2,9 @@
 
 The compiled codec releases the GIL in its loops, so the blocks of one large read or write run
 on a few threads.  The pool is made on first use in each process: a forked child gets a pool of
-its own, as the parent's threads do not exist there.
+its own, as the parent's threads do not exist there.  Work started from one of the pool's own
+threads (a job that itself reads a lazy array) runs in that thread: queued behind the jobs
+that wait for it, it would never start.
 
 Record layer; imports the standard library only.
 """
@@ -20,6 +22,7 @@ THREADS = min(4, os.cpu_count() or 1)  # threads working on the blocks of one re
 
 _POOL: tuple[int, ThreadPoolExecutor] | None = None  # (the process it belongs to, the pool)
 _POOL_LOCK = threading.Lock()
+_ON_POOL = threading.local()  # .active is True in the pool's threads
 _FORK_RENEWED: weakref.WeakSet[Any] = weakref.WeakSet()  # objects whose after_fork() a forked child calls
 
 
@@ -43,15 +46,25 @@ def _pool() -> ThreadPoolExecutor:
     global _POOL
     with _POOL_LOCK:
         if _POOL is None or _POOL[0] != os.getpid():
-            _POOL = (os.getpid(), ThreadPoolExecutor(THREADS, thread_name_prefix="c3dxr-frames"))
+            pool = ThreadPoolExecutor(THREADS, thread_name_prefix="c3dxr-frames", initializer=_mark_pool_thread)
+            _POOL = (os.getpid(), pool)
         return _POOL[1]
+
+
+def _mark_pool_thread() -> None:
+    _ON_POOL.active = True
+
+
+def on_pool_thread() -> bool:
+    """Whether this thread is one of the pool's (its jobs then run here, not on the pool)."""
+    return getattr(_ON_POOL, "active", False)
 
 
 def start(job: Callable[[int], None], starts: Sequence[int]) -> Callable[[], None]:
     """Start ``job(start)`` for each start: on the pool when it has more than one thread (so the
-    caller goes on meanwhile), else here and now.  Returns the function that waits for them all
-    and then raises the first exception a job raised."""
-    if THREADS > 1:
+    caller goes on meanwhile), else, or when called from a pool thread, here and now.  Returns
+    the function that waits for them all and then raises the first exception a job raised."""
+    if THREADS > 1 and not on_pool_thread():
         pool = _pool()
         futures = [pool.submit(job, start) for start in starts]
 
