@@ -8,6 +8,7 @@ from __future__ import annotations
 import functools
 import os
 import stat
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -16,9 +17,10 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from ._records.source import is_url, needs_fsspec
+from ._model.chunking import frame_chunks, widest_frame_bytes
+from ._records.source import describe, is_url, needs_fsspec
 from .api import open_dataset
-from .error import C3DError, ErrorPolicy
+from .error import C3DError, C3DWarning, ErrorPolicy, user_stack_level
 from .extras import require
 
 # Per-file dimensions whose entries mean different things in each trial: left out.
@@ -35,7 +37,8 @@ FILL_VALUES: dict[str, Any] = {  # what a trial lacks reads as
 }
 STACK_BASE = 256 << 20  # bytes an eager stack may always take ...
 STACK_FACTOR = 16  # ... plus this many times the bytes its trials hold
-CHUNK_BYTES = 64 << 20  # bytes per chunk of the padding that stands for a variable a trial lacks
+CHUNK_BYTES = 64 << 20  # bytes of the widest variable per natural frame chunk of a lazy stack
+ON_ERROR = ("raise", "skip", "warn")  # what a file that cannot be opened does to the stack
 
 
 def as_trial(ds: xr.Dataset) -> xr.Dataset:
@@ -84,6 +87,7 @@ def open_trials(
     errors: ErrorPolicy = "warn",
     chunks: Any = None,
     parallel: bool = False,
+    on_error: str = "raise",
     storage_options: dict[str, Any] | None = None,
 ) -> xr.Dataset:
     """Open many C3D files as one Dataset along ``trial``, aligned by point and channel name.
@@ -105,37 +109,53 @@ def open_trials(
     errors
         The quirk policy of :func:`c3dxr.open_dataset`, for every file.
     chunks
-        Dask arrays, as for :func:`c3dxr.open_dataset` (``{}`` for the files' natural chunks).
+        Dask arrays with one frame chunking for the whole stack: every trial is padded to the
+        longest, and ``frame`` is cut at the same places in every trial and variable, so that
+        the chunks are regular.  ``{}``: 64 MiB of the widest variable per chunk (a whole trial
+        for most studies); ``"auto"``: dask's ``array.chunk-size`` instead; an int, or a dict
+        by dimension (``{"frame": 1000, "trial": 50}``), as for :func:`c3dxr.open_dataset`.
+        Each chunk reads only the frames and labels its trial holds.
     parallel
         Open the files as dask tasks, on a ``dask.distributed`` cluster when a client is active.
         Without ``chunks`` each task also decodes its file, so that the decoding runs in parallel
         and the tasks return numpy arrays; with ``chunks`` the arrays stay lazy and decode wherever
         they are computed.
+    on_error
+        What a file that cannot be opened (malformed, missing, unreadable; or a quirk under
+        ``errors="raise"``) does: ``"raise"`` its error; ``"skip"`` leaves it out, naming it
+        in the stack's ``skipped_files`` attribute and the reason in ``skipped_reasons`` (the
+        same order); ``"warn"`` does the same and warns (:class:`~c3dxr.C3DWarning`) for each.
     storage_options
         Options of the URLs' filesystem, as fsspec takes them.
 
     Returns
     -------
     xarray.Dataset
-        The trials stacked along ``trial``.
+        The trials stacked along ``trial``; ``skipped_files`` and ``skipped_reasons`` attributes
+        when a file was left out.
 
     Raises
     ------
     FileNotFoundError
         When ``paths`` names no C3D file.
     C3DError
-        When a file is malformed (or has a quirk, under ``errors="raise"``).
+        When a file is malformed (or has a quirk, under ``errors="raise"``) and ``on_error`` is
+        ``"raise"``; when no file could be opened.
+    ValueError
+        ``on_error`` is none of the three.
     ImportError
         With ``parallel=True`` when dask is not installed (the message names the ``dask``
         extra); with ``chunks``, xarray's own error.
     """
+    if on_error not in ON_ERROR:
+        raise ValueError(f"on_error must be one of {ON_ERROR}, not {on_error!r}")
     files = _remote_files(paths, storage_options) if isinstance(paths, str) and is_url(paths) else _files(paths)
     if not files:
         raise FileNotFoundError(f"no C3D file in {paths!r}")
 
-    def one(path: Any) -> xr.Dataset:
+    def one(path: Any) -> xr.Dataset:  # lazy: the stack chunks it (dask's own chunks would not line up)
         options = storage_options if is_url(path) else None
-        return as_trial(open_dataset(path, errors=errors, chunks=chunks, storage_options=options))
+        return as_trial(open_dataset(path, errors=errors, storage_options=options))
 
     def loaded(path: Any) -> xr.Dataset:
         return one(path).load()
@@ -145,29 +165,51 @@ def open_trials(
         import dask
 
         task = one if chunks is not None else loaded
-        datasets = list(dask.compute(*[dask.delayed(task)(f) for f in files]))
+        opened = list(dask.compute(*[dask.delayed(_attempt)(task, f, on_error) for f in files]))
     else:
-        datasets = [one(f) for f in files]
-    if chunks is None:
+        opened = [_attempt(one, f, on_error) for f in files]
+    datasets = [d for d in opened if isinstance(d, xr.Dataset)]
+    skipped = [d for d in opened if not isinstance(d, xr.Dataset)]
+    for name, reason in skipped if on_error == "warn" else ():
+        warnings.warn(f"open_trials skipped {name}: {reason}", C3DWarning, stacklevel=user_stack_level())
+    if not datasets:
+        raise C3DError(f"none of the {len(files)} files opened; the first, {skipped[0][0]}: {skipped[0][1]}")
+    if chunks is not None:
+        require("dask", "open_trials(chunks=...)")
+        stack = _stacked_lazily(datasets, chunks)
+    else:
         _check_stack_size(datasets)
-    else:
-        datasets = _aligned_lazily(datasets)
-    return xr.combine_nested(
-        datasets,
-        concat_dim="trial",
-        join="outer",
-        coords="different",
-        data_vars="all",
-        compat="equals",
-        fill_value=FILL_VALUES,
-        combine_attrs=_common_attrs,
-    )
+        stack = xr.combine_nested(
+            datasets,
+            concat_dim="trial",
+            join="outer",
+            coords="different",
+            data_vars="all",
+            compat="equals",
+            fill_value=FILL_VALUES,
+            combine_attrs=_common_attrs,
+        )
+    if skipped:
+        stack.attrs["skipped_files"] = [name for name, _ in skipped]
+        stack.attrs["skipped_reasons"] = [reason for _, reason in skipped]
+    return stack
 
 
-def _union(datasets: list[xr.Dataset]) -> dict[str, pd.Index]:
-    """The index of each aligned dimension over all trials (as the outer join makes it)."""
-    out: dict[str, pd.Index] = {}
-    for dim in ALIGNED_DIMS:
+def _attempt(task: Any, path: Any, on_error: str) -> xr.Dataset | tuple[str, str]:
+    """``task(path)``, or (the file's name, why it failed) when it fails as a bad or missing file
+    does and ``on_error`` is not ``"raise"``."""
+    try:
+        return task(path)
+    except (C3DError, OSError) as exc:
+        if on_error == "raise":
+            raise
+        return describe(path), f"{type(exc).__name__}: {exc}"
+
+
+def _union(datasets: list[xr.Dataset], dims: Sequence[Any] = ALIGNED_DIMS) -> dict[Any, pd.Index]:
+    """The index of each of ``dims`` over all trials (as the outer join makes it)."""
+    out: dict[Any, pd.Index] = {}
+    for dim in dict.fromkeys(dims):
         indexes = [ds.indexes[dim] for ds in datasets if dim in ds.indexes]
         if indexes:
             out[dim] = functools.reduce(lambda a, b: a.union(b), indexes)
@@ -196,55 +238,144 @@ def _check_stack_size(datasets: list[xr.Dataset]) -> None:
         )
 
 
-def _aligned_lazily(datasets: list[xr.Dataset]) -> list[xr.Dataset]:
-    """The trials reindexed to the labels and frames of all of them, every data variable a dask
-    array that costs only what is read: xarray's reindex of a dask array builds a mask the size
-    of the result, and of a variable with no element (numpy: dask cannot chunk it) the whole
-    padded array."""
-    union = _union(datasets)
-    out = []
-    for ds in datasets:
-        padded = {
-            name: _padded(ds, ds[name].variable, union, FILL_VALUES.get(str(name), np.nan)) for name in ds.data_vars
-        }
-        rest = ds.drop_vars(list(ds.data_vars))
-        rest = rest.reindex({d: union[d] for d in union if d in rest.dims}, fill_value=FILL_VALUES)
-        out.append(rest.assign(padded))
-    return out
+def _stacked_lazily(datasets: list[xr.Dataset], chunks: Any) -> xr.Dataset:
+    """The trials stacked along ``trial`` on the labels and frames of all of them, every data
+    variable one dask array with regular chunks: ``frame`` cut at one frame chunking for the
+    whole stack (every trial padded to the longest), one trial per chunk, every other dimension
+    whole unless ``chunks`` says otherwise.  Each chunk reads the frames and labels its trial
+    holds and fills the rest; nothing is read until a chunk is computed, and no mask or padding
+    is made beforehand."""
+    union = _union(datasets, [d for ds in datasets for d in ds.indexes])
+    sizes: dict[Any, int] = {}
+    for ds in datasets:  # dimensions without labels at their largest, the labelled ones as the union
+        sizes.update({d: max(n, sizes.get(d, 0)) for d, n in ds.sizes.items()})
+    sizes.update({dim: len(index) for dim, index in union.items()})
+    frames = sizes.get("frame", 0)
+    widest = widest_frame_bytes(sizes, {name: ds[name].variable for ds in datasets for name in ds.data_vars})
+    natural = max(1, min(CHUNK_BYTES // widest, max(frames, 1)))  # the stack's natural chunk
+    plan = frame_chunks(chunks, natural=natural, widest=widest, frames=frames, dims=(*sizes, "trial"))
+    names = list(dict.fromkeys(name for ds in datasets for name in ds.data_vars))
+    rests = [
+        ds.drop_vars(list(ds.data_vars)).reindex({d: union[d] for d in union if d in ds.dims}, fill_value=FILL_VALUES)
+        for ds in datasets
+    ]
+    stack = xr.combine_nested(
+        rests,
+        concat_dim="trial",
+        join="outer",
+        coords="different",
+        data_vars="all",
+        compat="equals",
+        fill_value=FILL_VALUES,
+        combine_attrs=_common_attrs,
+    )
+    return stack.assign({name: _stacked(datasets, name, union, sizes, plan) for name in names})
 
 
-def _padded(ds: xr.Dataset, var: xr.Variable, union: dict[str, pd.Index], fill: Any) -> xr.Variable:
-    """``var`` as a dask array along the union of each aligned dimension: its own entries, and a
-    block of ``fill`` per run of labels it lacks: lazy, no mask."""
+def _stacked(
+    datasets: list[xr.Dataset],
+    name: Any,
+    union: dict[Any, pd.Index],
+    sizes: Mapping[Any, int],
+    plan: Mapping[Any, Any],
+) -> xr.Variable:
+    """Data variable ``name`` of every trial as one dask array (trial, ...), chunked as ``plan``
+    says (a variable with no element: numpy, as dask cannot chunk it)."""
     import dask.array as da
 
-    data = var.data
-    if not isinstance(data, da.Array):
-        per_frame = max(1, int(np.prod(var.shape[1:], dtype=np.int64)) * var.dtype.itemsize)
-        frames = max(1, min(var.shape[0] if var.shape else 1, CHUNK_BYTES // per_frame))
-        data = da.from_array(np.asarray(data), chunks=(frames, *(max(n, 1) for n in var.shape[1:])))
+    held = [ds[name].variable if name in ds.data_vars else None for ds in datasets]
+    template = next(v for v in held if v is not None)
+    shape = tuple(sizes[d] for d in template.dims)
+    fill = FILL_VALUES.get(str(name), np.nan)
+    trials = [
+        None if var is None else PaddedTrial(var, _positions(ds, var, union), shape, fill)
+        for ds, var in zip(datasets, held, strict=True)
+    ]
+    stack = PaddedStack(trials, shape, template.dtype, fill)
+    dims = ("trial", *template.dims)
+    attrs = _common_attrs([v.attrs for v in held if v is not None])
+    if 0 in stack.shape:
+        return xr.Variable(dims, stack[()], attrs, template.encoding)
+    chunks = (plan.get("trial", 1), *(plan["frame"] if d == "frame" else plan.get(d, -1) for d in template.dims))
+    data = da.from_array(stack, chunks=chunks, name=False, meta=np.empty((0,) * stack.ndim, template.dtype))
+    return xr.Variable(dims, data, attrs, template.encoding)
+
+
+def _positions(ds: xr.Dataset, var: xr.Variable, union: dict[Any, pd.Index]) -> dict[int, Any]:
+    """Where the stack's entries are in ``var``, by axis: the trial's index of each of the
+    union's labels (-1: it lacks it), or for ``frame`` and dimensions without labels the count
+    of the first entries it holds.  Axes on which the trial has the stack's entries are left out."""
+    positions: dict[int, Any] = {}
     for axis, dim in enumerate(var.dims):
-        if dim not in union or ds.indexes[dim].equals(union[dim]):
-            continue
-        positions = ds.indexes[dim].get_indexer(union[dim])
-        present = positions >= 0
-        if not np.array_equal(positions[present], np.arange(len(ds.indexes[dim]))):
-            data = da.take(data, positions[present], axis=axis)  # the trial's own entries in the union's order
-        pieces, at = [], 0
-        # runs of present and missing entries: the missing ones are blocks of fill
-        edges = np.flatnonzero(np.diff(present.astype(np.int8))) + 1
-        for low, high in zip(np.r_[0, edges], np.r_[edges, len(present)], strict=True):
-            if present[low]:
-                pieces.append(data[(slice(None),) * axis + (slice(at, at + high - low),)])
-                at += high - low
-            else:
-                shape = tuple(high - low if k == axis else n for k, n in enumerate(data.shape))
-                across = int(np.prod([n for k, n in enumerate(shape) if k != axis], dtype=np.int64))
-                along = max(1, CHUNK_BYTES // max(1, across * var.dtype.itemsize))
-                chunks = tuple(min(n, along) if k == axis else max(n, 1) for k, n in enumerate(shape))
-                pieces.append(da.full(shape, fill, dtype=var.dtype, chunks=chunks))
-        data = da.concatenate(pieces, axis=axis) if pieces else data
-    return xr.Variable(var.dims, data, var.attrs, var.encoding)
+        if dim in union and dim != "frame":
+            if not ds.indexes[dim].equals(union[dim]):
+                positions[axis] = ds.indexes[dim].get_indexer(union[dim])
+        else:  # frame: 0, 1, ... in every trial (as_trial); the first n are its own
+            positions[axis] = var.shape[axis]
+    return positions
+
+
+class PaddedTrial:
+    """One variable of one trial on the stack's labels and frames: the entries the trial holds
+    read from its lazy variable (the frames and labels asked for alone), its fill value
+    elsewhere.  Picklable, as the lazy variable is."""
+
+    def __init__(self, var: xr.Variable, positions: dict[int, Any], shape: tuple[int, ...], fill: Any) -> None:
+        self.var, self.positions, self.shape, self.fill = var, positions, shape, fill
+
+    def _own(self, axis: int, key: slice) -> tuple[np.ndarray, np.ndarray]:
+        """(where in the selection, which of the trial's own entries) along one axis."""
+        wanted = np.arange(self.shape[axis])[key]
+        pos = self.positions.get(axis)
+        if pos is None:
+            return np.arange(len(wanted)), wanted
+        if isinstance(pos, int):  # the trial's first ``pos``, then none
+            held = np.flatnonzero(wanted < pos)
+            return held, wanted[held]
+        own = pos[wanted]
+        held = np.flatnonzero(own >= 0)
+        return held, own[held]
+
+    def __getitem__(self, key: tuple[slice, ...]) -> np.ndarray:
+        """The block ``key`` (a slice per axis) of the padded variable."""
+        shape = tuple(len(range(*k.indices(n))) for n, k in zip(self.shape, key, strict=True))
+        out = np.full(shape, self.fill, dtype=self.var.dtype)
+        found = [self._own(axis, k) for axis, k in enumerate(key)]
+        if all(len(own) for _, own in found):
+            values = np.asarray(self.var[tuple(_as_slice(own) for _, own in found)].values)
+            target: Any = tuple(_as_slice(place) for place, _ in found)
+            if sum(not isinstance(t, slice) for t in target) > 1:  # numpy pairs arrays up, not outer
+                target = np.ix_(*(place for place, _ in found))
+            out[target] = values
+        return out
+
+
+class PaddedStack:
+    """The :class:`PaddedTrial` of each trial along a first ``trial`` axis (None: the trial
+    lacks the variable, all fill): what dask reads a stacked variable's chunks from."""
+
+    def __init__(self, trials: list[PaddedTrial | None], shape: tuple[int, ...], dtype: np.dtype, fill: Any) -> None:
+        self.trials, self.fill, self.dtype = trials, fill, dtype
+        self.shape = (len(trials), *shape)
+        self.ndim = len(self.shape)
+
+    def __getitem__(self, key: tuple[slice, ...]) -> np.ndarray:
+        """The block ``key`` (a slice per axis, trials first)."""
+        key = tuple(key) + (slice(None),) * (self.ndim - len(key))
+        rest = tuple(slice(*k.indices(n)) for k, n in zip(key[1:], self.shape[1:], strict=True))
+        shape = tuple(len(range(*k.indices(n))) for n, k in zip(self.shape, key, strict=True))
+        out = np.empty(shape, dtype=self.dtype)
+        for at, trial in enumerate(range(*key[0].indices(self.shape[0]))):
+            padded = self.trials[trial]
+            out[at] = np.full(shape[1:], self.fill, self.dtype) if padded is None else padded[rest]
+        return out
+
+
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """A run of consecutive increasing indices as a slice (read as a range), else the indices."""
+    if len(index) and index[-1] - index[0] == len(index) - 1 and bool((np.diff(index) == 1).all()):
+        return slice(int(index[0]), int(index[-1]) + 1)
+    return index
 
 
 def _common_attrs(attrs: list[dict[str, Any]], context: Any = None) -> dict[str, Any]:
