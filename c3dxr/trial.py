@@ -165,11 +165,11 @@ def open_trials(
         import dask
 
         task = one if chunks is not None else loaded
-        opened = list(dask.compute(*[dask.delayed(_attempt)(task, f, on_error) for f in files]))
+        opened = list(dask.compute(*[dask.delayed(_attempt)(task, f, on_error, loaded=task is loaded) for f in files]))
     else:
         opened = [_attempt(one, f, on_error) for f in files]
-    datasets = [d for d in opened if isinstance(d, xr.Dataset)]
-    skipped = [d for d in opened if not isinstance(d, xr.Dataset)]
+    datasets = [o.dataset for o in opened if o.dataset is not None]
+    skipped = [o.skipped for o in opened if o.skipped is not None]
     for name, reason in skipped if on_error == "warn" else ():
         warnings.warn(f"open_trials skipped {name}: {reason}", C3DWarning, stacklevel=user_stack_level())
     if not datasets:
@@ -195,15 +195,30 @@ def open_trials(
     return stack
 
 
-def _attempt(task: Any, path: Any, on_error: str) -> xr.Dataset | tuple[str, str]:
+class Opened:
+    """What opening one trial gave: its Dataset, or (the file's name, why it failed).
+
+    A plain holder, so that ``dask.distributed`` sizing a task's result does not size the
+    Dataset through its data (which reads a lazy trial whole): it counts the bytes of a loaded
+    trial only."""
+
+    def __init__(self, dataset: xr.Dataset | None, skipped: tuple[str, str] | None, *, loaded: bool) -> None:
+        self.dataset, self.skipped, self.loaded = dataset, skipped, loaded
+
+    def __sizeof__(self) -> int:
+        held = self.dataset.nbytes if self.loaded and self.dataset is not None else 0
+        return object.__sizeof__(self) + held
+
+
+def _attempt(task: Any, path: Any, on_error: str, *, loaded: bool = False) -> Opened:
     """``task(path)``, or (the file's name, why it failed) when it fails as a bad or missing file
-    does and ``on_error`` is not ``"raise"``."""
+    does and ``on_error`` is not ``"raise"``; ``loaded``: the task loads the trial."""
     try:
-        return task(path)
+        return Opened(task(path), None, loaded=loaded)
     except (C3DError, OSError) as exc:
         if on_error == "raise":
             raise
-        return describe(path), f"{type(exc).__name__}: {exc}"
+        return Opened(None, (describe(path), f"{type(exc).__name__}: {exc}"), loaded=loaded)
 
 
 def _union(datasets: list[xr.Dataset], dims: Sequence[Any] = ALIGNED_DIMS) -> dict[Any, pd.Index]:

@@ -89,3 +89,85 @@ def test_parallel_without_chunks_decodes_in_the_tasks(trials) -> None:
 def test_no_files(tmp_path) -> None:
     with pytest.raises(FileNotFoundError):
         open_trials(tmp_path)
+
+
+def _regular(sizes: tuple[int, ...]) -> bool:
+    """All chunks the same size but the last, which is not larger."""
+    return len(set(sizes[:-1])) <= 1 and sizes[-1] <= sizes[0]
+
+
+@pytest.mark.parametrize(
+    ("chunks", "frame_chunk", "trial_chunk"),
+    [
+        ({}, 3969, 1),  # the longest trial (Kistler, 3969 frames) fits one natural chunk
+        ({"frame": 1000}, 1000, 1),
+        ({"frame": 700, "trial": 2}, 700, 2),
+        ("auto", 1000, 1),  # 1 MB of the widest variable (analogs: 20 x 70 x 4 bytes a frame) under the limit below
+    ],
+    ids=repr,
+)
+def test_lazy_stack_has_regular_chunks_and_equals_eager(trials, chunks, frame_chunk, trial_chunk) -> None:
+    """Every trial padded to the longest and cut at the same frames: no chunk boundary at each
+    trial's own length (the trials have 450, 500, 3969... frames), and the values are the eager
+    stack's."""
+    dask = pytest.importorskip("dask")
+    with warnings.catch_warnings(), dask.config.set({"array.chunk-size": 1000 * 20 * 70 * 4}):
+        warnings.simplefilter("ignore", c3dxr.C3DWarning)
+        lazy = open_trials([CORPUS / f for f in FILES], chunks=chunks)
+    sizes = lazy.chunks
+    assert _regular(sizes["frame"]) and sizes["frame"][0] == frame_chunk
+    assert _regular(sizes["trial"]) and sizes["trial"][0] == trial_chunk
+    for name in ("points", "residuals", "camera_masks", "analogs"):
+        assert lazy[name].chunks[1] == sizes["frame"]
+    data = lazy.points.data
+    assert len(data.dask) == data.npartitions + 1  # a task per chunk and the stack they read from
+    xr.testing.assert_identical(lazy.compute(), trials)
+
+
+def _study_with_bad_files(folder) -> list[str]:
+    """Two good trials, a file that is not C3D and a C3D file cut in its parameters."""
+    folder.mkdir()
+    for i in (0, 1):
+        (folder / f"t{i}.c3d").symlink_to(CORPUS / FILES[i])
+    (folder / "notes.c3d").write_text("not a c3d file\n")
+    (folder / "cut.c3d").write_bytes((CORPUS / FILES[0]).read_bytes()[:600])
+    return ["cut.c3d", "notes.c3d"]
+
+
+@pytest.mark.parametrize("chunks", [None, {}])
+def test_on_error_skip_reports_the_skipped_files(tmp_path, chunks) -> None:
+    bad = _study_with_bad_files(tmp_path / "study")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", c3dxr.C3DWarning)  # "skip" is silent
+        warnings.filterwarnings("ignore", "POINT:DATA_START", c3dxr.C3DWarning)
+        warnings.filterwarnings("ignore", ".*header", c3dxr.C3DWarning)
+        ds = open_trials(tmp_path / "study", chunks=chunks, on_error="skip", errors="ignore")
+    assert ds.sizes["trial"] == 2
+    assert [s.rsplit("/", 1)[-1] for s in ds.attrs["skipped_files"]] == bad  # sorted, as the folder's files are
+    assert len(ds.attrs["skipped_reasons"]) == 2
+    assert "not a C3D file" in ds.attrs["skipped_reasons"][1]
+    xr.testing.assert_identical(
+        ds.drop_vars("source").drop_attrs(deep=False),
+        open_trials([CORPUS / f for f in FILES[:2]], chunks=chunks, errors="ignore")
+        .drop_vars("source")
+        .drop_attrs(deep=False),
+    )
+
+
+def test_on_error_warn_names_each_file_and_raise_stops(tmp_path) -> None:
+    bad = _study_with_bad_files(tmp_path / "study")
+    with pytest.warns(c3dxr.C3DWarning) as caught:
+        ds = open_trials(tmp_path / "study", on_error="warn", errors="ignore")
+    skipped = [str(w.message) for w in caught if "open_trials skipped" in str(w.message)]
+    assert len(skipped) == 2 and all(name in text for name, text in zip(bad, skipped, strict=True))
+    assert ds.sizes["trial"] == 2
+    with pytest.raises(c3dxr.C3DError, match="cut.c3d"):
+        open_trials(tmp_path / "study", errors="ignore")  # on_error="raise" by default
+    with pytest.raises(ValueError, match="on_error"):
+        open_trials(tmp_path / "study", on_error="ignore")
+
+
+def test_on_error_skip_with_no_file_left(tmp_path) -> None:
+    (tmp_path / "a.c3d").write_text("nothing here")
+    with pytest.raises(c3dxr.C3DError, match="none of the 1 files"):
+        open_trials(tmp_path, on_error="skip")
