@@ -1,6 +1,7 @@
 """Many trials as one Dataset along a ``trial`` dimension, labels aligned by name.
 
-Surface layer; imports numpy, xarray, :mod:`c3dxr.api`, and dask when asked to.
+Surface layer; imports numpy, pandas, xarray, :mod:`c3dxr.api`, the model layer's chunking, the
+record layer's source names, and dask when asked to.
 """
 
 from __future__ import annotations
@@ -374,16 +375,18 @@ class PaddedStack:
         self.shape = (len(trials), *shape)
         self.ndim = len(self.shape)
 
-    def __getitem__(self, key: tuple[slice, ...]) -> np.ndarray:
-        """The block ``key`` (a slice per axis, trials first)."""
+    def __getitem__(self, key: tuple[int | slice, ...]) -> np.ndarray:
+        """The block ``key`` (a slice or an int per axis, trials first: dask folds a selection
+        into the read of a chunk)."""
         key = tuple(key) + (slice(None),) * (self.ndim - len(key))
-        rest = tuple(slice(*k.indices(n)) for k, n in zip(key[1:], self.shape[1:], strict=True))
-        shape = tuple(len(range(*k.indices(n))) for n, k in zip(self.shape, key, strict=True))
+        blocks = tuple(slice(k, k + 1) if isinstance(k, (int, np.integer)) else k for k in key)
+        rest = tuple(slice(*k.indices(n)) for k, n in zip(blocks[1:], self.shape[1:], strict=True))
+        shape = tuple(len(range(*k.indices(n))) for n, k in zip(self.shape, blocks, strict=True))
         out = np.empty(shape, dtype=self.dtype)
-        for at, trial in enumerate(range(*key[0].indices(self.shape[0]))):
+        for at, trial in enumerate(range(*blocks[0].indices(self.shape[0]))):
             padded = self.trials[trial]
             out[at] = np.full(shape[1:], self.fill, self.dtype) if padded is None else padded[rest]
-        return out
+        return out[tuple(0 if isinstance(k, (int, np.integer)) else slice(None) for k in key)]
 
 
 def _as_slice(index: np.ndarray) -> slice | np.ndarray:

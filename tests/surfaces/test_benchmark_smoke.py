@@ -84,6 +84,14 @@ def test_virtual_benchmark_smoke_run(tmp_path: Path) -> None:
     pytest.importorskip("numcodecs")
     result = subprocess.run(
         [sys.executable, str(SCRIPT.with_name("virtual.py")), "--smoke", "--repeats", "1", "--out", str(tmp_path)],
+
+
+def test_study_benchmark_smoke_run(tmp_path: Path) -> None:
+    """benchmarks/study.py runs (a few trials, a 70 000-frame file, LocalClusters of 1 and 2
+    workers); its times are printed, not checked, but the byte counts follow from the layout."""
+    pytest.importorskip("distributed")
+    result = subprocess.run(
+        [sys.executable, str(SCRIPT.with_name("study.py")), "--smoke", "--repeats", "1", "--out", str(tmp_path)],
         capture_output=True,
         text=True,
         timeout=300,
@@ -92,3 +100,12 @@ def test_virtual_benchmark_smoke_run(tmp_path: Path) -> None:
     assert "/ open_dataset" in result.stdout and "kerchunk 8 MiB" in result.stdout, result.stdout
     report = json.loads((tmp_path / "virtual.json").read_text())
     assert report["smoke"] and set(report["routes"]["open_dataset"]) == {"open", "1%", "full"}
+
+
+    for row in ("stack eager", "stack lazy", "lazy, 2 workers", "outer", "before"):
+        assert row in result.stdout, row
+    report = json.loads((tmp_path / "study.json").read_text())
+    outer = report["outer"]
+    assert outer["outer"]["bytes_read"] == 3 * outer["frame_bytes"]  # three frames, however long the file
+    assert outer["before"]["bytes_read"] == report["sizes"]["long_frames"] * outer["frame_bytes"]
+    assert report["study"]["shape"]["frame_chunks"] == 1  # padded to the longest trial: one chunk

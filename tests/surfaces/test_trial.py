@@ -122,6 +122,9 @@ def test_lazy_stack_has_regular_chunks_and_equals_eager(trials, chunks, frame_ch
     data = lazy.points.data
     assert len(data.dask) == data.npartitions + 1  # a task per chunk and the stack they read from
     xr.testing.assert_identical(lazy.compute(), trials)
+    # selections dask folds into the reads of the chunks (ints, steps, a trial's last frames)
+    for sel in ({"axis": 2}, {"trial": 1, "frame": 5}, {"trial": -1, "point": 3}, {"frame": slice(400, 3969, 7)}):
+        xr.testing.assert_identical(lazy.isel(sel).compute(), trials.isel(sel))
 
 
 def _study_with_bad_files(folder) -> list[str]:
