@@ -52,8 +52,12 @@ def open_dataset(
     drop_variables
         Variables to leave out.
     chunks
-        As for :func:`xarray.open_dataset` (``{}`` for the natural chunks, ``"auto"``, a dict):
-        dask arrays instead of lazy numpy ones; needs dask (``c3dxr[dask]``).
+        Dask arrays instead of lazy numpy ones, with one chunking along ``frame`` for every
+        variable and coordinate: ``{}`` the file's natural chunk (64 MiB of stored frames);
+        ``"auto"`` as many frames as keep the widest variable's chunk within dask's
+        ``array.chunk-size``; a dict by dimension (``frame`` left out: the natural chunk;
+        ``"auto"`` for another dimension: whole); an int, along every dimension (docs/reading.md,
+        "Chunks").  Needs dask (``c3dxr[dask]``).
     storage_options
         Options of a URL's filesystem (credentials, ``endpoint_url``, …), as fsspec takes them.
 
@@ -81,8 +85,10 @@ def open_dataset(
 
         lazy = open_dataset(source, errors=errors, drop_variables=drop_variables, storage_options=storage_options)
         path = local_path(source)
-        stat = os.stat(path) if path is not None else None
-        identity = (os.path.abspath(path), stat.st_mtime_ns, stat.st_size) if stat is not None else source
+        identity: Any = source
+        if path is not None:  # a local file: its path, and what tells a rewritten file from it
+            stat = os.stat(path)
+            identity = (os.path.abspath(path), stat.st_mtime_ns, stat.st_size)
         token = tokenize(identity, errors, sorted(drop_variables or ()), storage_options, chunks)
         return chunk_dataset(lazy, chunks, token=token)
     c3d = C3DFile.open(source, errors=errors, storage_options=storage_options)
