@@ -2,9 +2,11 @@
 
 Each array holds a :class:`FrameSource` (the file's byte source, and the data description); it
 is thread-safe and picklable (as a path, URL or bytes, never an open map or connection), so
-dask workers read their own chunks.  A read decodes blocks of frames straight into the output, so the temporary
-memory stays bounded whatever the selection; the blocks of a large read decode side by side on
-a few threads (the compiled codec releases the GIL).
+dask workers read their own chunks.  The arrays take outer indexing: a list or a step of frames
+reads those frames alone, in as few ranges as they need (:func:`frame_pieces`).  A read decodes
+blocks of frames straight into the output, so the temporary memory stays bounded whatever the
+selection; the blocks of a large read decode side by side on a few threads (the compiled codec
+releases the GIL).  Every variable along ``frame`` advertises the file's one natural chunk.
 
 Model layer; imports numpy, xarray's backend API, the record layer and :mod:`c3dxr.error`.
 """
