@@ -12,13 +12,13 @@ import stat
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
 import xarray as xr
 
-from ._model.chunking import frame_chunks, widest_frame_bytes
+from ._model.chunking import dask_chunk_bytes, frame_chunks, widest_frame_bytes
 from ._records.source import describe, is_url, needs_fsspec
 from .api import open_dataset
 from .error import C3DError, C3DWarning, ErrorPolicy, user_stack_level
@@ -88,7 +88,7 @@ def open_trials(
     errors: ErrorPolicy = "warn",
     chunks: Any = None,
     parallel: bool = False,
-    on_error: str = "raise",
+    on_error: Literal["raise", "skip", "warn"] = "raise",
     storage_options: dict[str, Any] | None = None,
 ) -> xr.Dataset:
     """Open many C3D files as one Dataset along ``trial``, aligned by point and channel name.
@@ -112,10 +112,11 @@ def open_trials(
     chunks
         Dask arrays with one frame chunking for the whole stack: every trial is padded to the
         longest, and ``frame`` is cut at the same places in every trial and variable, so that
-        the chunks are regular.  ``{}``: 64 MiB of the widest variable per chunk (a whole trial
-        for most studies); ``"auto"``: dask's ``array.chunk-size`` instead; an int, or a dict
-        by dimension (``{"frame": 1000, "trial": 50}``), as for :func:`c3dxr.open_dataset`.
-        Each chunk reads only the frames and labels its trial holds.
+        the chunks are regular.  ``{}``: 64 MiB of the widest variable per chunk (whole trials,
+        as many as fit, for most studies); ``"auto"``: dask's ``array.chunk-size`` instead; an
+        int, or a dict by dimension (``{"frame": 1000, "trial": 50}``), as for
+        :func:`c3dxr.open_dataset` (``trial`` left out: as many as fit the chunk's bytes).
+        Each chunk reads only the frames and labels its trials hold.
     parallel
         Open the files as dask tasks, on a ``dask.distributed`` cluster when a client is active.
         Without ``chunks`` each task also decodes its file, so that the decoding runs in parallel
@@ -257,8 +258,9 @@ def _check_stack_size(datasets: list[xr.Dataset]) -> None:
 def _stacked_lazily(datasets: list[xr.Dataset], chunks: Any) -> xr.Dataset:
     """The trials stacked along ``trial`` on the labels and frames of all of them, every data
     variable one dask array with regular chunks: ``frame`` cut at one frame chunking for the
-    whole stack (every trial padded to the longest), one trial per chunk, every other dimension
-    whole unless ``chunks`` says otherwise.  Each chunk reads the frames and labels its trial
+    whole stack (every trial padded to the longest), as many trials per chunk as fit the same
+    bytes (unless ``chunks`` names ``trial``), every other dimension whole unless ``chunks``
+    says otherwise.  Each chunk reads the frames and labels its trial
     holds and fills the rest; nothing is read until a chunk is computed, and no mask or padding
     is made beforehand."""
     union = _union(datasets, [d for ds in datasets for d in ds.indexes])
@@ -270,6 +272,11 @@ def _stacked_lazily(datasets: list[xr.Dataset], chunks: Any) -> xr.Dataset:
     widest = widest_frame_bytes(sizes, {name: ds[name].variable for ds in datasets for name in ds.data_vars})
     natural = max(1, min(CHUNK_BYTES // widest, max(frames, 1)))  # the stack's natural chunk
     plan = frame_chunks(chunks, natural=natural, widest=widest, frames=frames, dims=(*sizes, "trial"))
+    if "trial" not in plan:  # as many trials per chunk as its bytes allow: few tasks for many short trials
+        budget = dask_chunk_bytes() if _asks_auto(chunks) else CHUNK_BYTES
+        along = plan["frame"]
+        along = max(along) if isinstance(along, tuple) else frames if along in (None, -1) else along
+        plan["trial"] = max(1, min(len(datasets), budget // max(1, along * widest)))
     names = list(dict.fromkeys(name for ds in datasets for name in ds.data_vars))
     rests = [
         ds.drop_vars(list(ds.data_vars)).reindex({d: union[d] for d in union if d in ds.dims}, fill_value=FILL_VALUES)
@@ -286,6 +293,11 @@ def _stacked_lazily(datasets: list[xr.Dataset], chunks: Any) -> xr.Dataset:
         combine_attrs=_common_attrs,
     )
     return stack.assign({name: _stacked(datasets, name, union, sizes, plan) for name in names})
+
+
+def _asks_auto(chunks: Any) -> bool:
+    """Whether a ``chunks=`` request sizes the frame chunks to dask's ``array.chunk-size``."""
+    return chunks == "auto" or (isinstance(chunks, Mapping) and chunks.get("frame") == "auto")
 
 
 def _stacked(

@@ -30,16 +30,20 @@ def widest_frame_bytes(sizes: Mapping[Hashable, int], variables: Mapping[Hashabl
     return widest
 
 
-def auto_frames(widest: int, natural: int, frames: int) -> int:
-    """Frames per chunk for ``"auto"``: as many as keep the widest variable's chunk within
-    dask's ``array.chunk-size``, in whole natural chunks when one fits (so that no chunk splits
-    a natural one), at least 1 and at most the frames there are."""
+def dask_chunk_bytes() -> int:
+    """dask's ``array.chunk-size``, in bytes: what ``"auto"`` chunks are sized to."""
     from dask import config
     from dask.utils import parse_bytes
 
     limit = config.get("array.chunk-size")
-    limit = parse_bytes(limit) if isinstance(limit, str) else int(limit)
-    fitting = max(1, limit // max(widest, 1))
+    return parse_bytes(limit) if isinstance(limit, str) else int(limit)
+
+
+def auto_frames(widest: int, natural: int, frames: int) -> int:
+    """Frames per chunk for ``"auto"``: as many as keep the widest variable's chunk within
+    dask's ``array.chunk-size``, in whole natural chunks when one fits (so that no chunk splits
+    a natural one), at least 1 and at most the frames there are."""
+    fitting = max(1, dask_chunk_bytes() // max(widest, 1))
     if fitting >= natural:
         fitting -= fitting % natural
     return max(1, min(fitting, max(frames, 1)))

@@ -99,10 +99,11 @@ def _regular(sizes: tuple[int, ...]) -> bool:
 @pytest.mark.parametrize(
     ("chunks", "frame_chunk", "trial_chunk"),
     [
-        ({}, 3969, 1),  # the longest trial (Kistler, 3969 frames) fits one natural chunk
-        ({"frame": 1000}, 1000, 1),
+        # the widest variable is analogs, 20 subsamples x 70 channels x 4 bytes = 5600 bytes a frame
+        ({}, 3969, 3),  # the longest trial (Kistler, 3969 frames: 22.2 MB) in one chunk; 3 fit 64 MiB
+        ({"frame": 1000}, 1000, 4),  # 5.6 MB a trial: all 4 fit 64 MiB
         ({"frame": 700, "trial": 2}, 700, 2),
-        ("auto", 1000, 1),  # 1 MB of the widest variable (analogs: 20 x 70 x 4 bytes a frame) under the limit below
+        ("auto", 1000, 1),  # the limit below: 1000 frames of one trial
     ],
     ids=repr,
 )
@@ -141,9 +142,7 @@ def _study_with_bad_files(folder) -> list[str]:
 def test_on_error_skip_reports_the_skipped_files(tmp_path, chunks) -> None:
     bad = _study_with_bad_files(tmp_path / "study")
     with warnings.catch_warnings():
-        warnings.simplefilter("error", c3dxr.C3DWarning)  # "skip" is silent
-        warnings.filterwarnings("ignore", "POINT:DATA_START", c3dxr.C3DWarning)
-        warnings.filterwarnings("ignore", ".*header", c3dxr.C3DWarning)
+        warnings.simplefilter("error", c3dxr.C3DWarning)  # "skip" is silent (and errors="ignore" the quirks)
         ds = open_trials(tmp_path / "study", chunks=chunks, on_error="skip", errors="ignore")
     assert ds.sizes["trial"] == 2
     assert [s.rsplit("/", 1)[-1] for s in ds.attrs["skipped_files"]] == bad  # sorted, as the folder's files are
