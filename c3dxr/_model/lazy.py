@@ -288,7 +288,7 @@ def frame_pieces(frames: np.ndarray, frame_bytes: int, span: int) -> list[tuple[
     Parameters
     ----------
     frames
-        Frame indices, increasing.
+        Frame indices, increasing, each once.
     frame_bytes
         Stored bytes of one frame.
     span
@@ -300,7 +300,10 @@ def frame_pieces(frames: np.ndarray, frame_bytes: int, span: int) -> list[tuple[
         (first, end) positions in ``frames``, covering it in order.
     """
     gap = GAP_BYTES // max(frame_bytes, 1)  # frames a piece may skip between two asked for
-    breaks = np.flatnonzero(np.diff(frames) > gap + 1) + 1
+    if not len(frames) or frames[-1] - frames[0] == len(frames) - 1:  # every frame of a range: no gap
+        breaks = np.zeros(0, dtype=np.int64)
+    else:
+        breaks = np.flatnonzero(np.diff(frames) > gap + 1) + 1
     bounds = np.r_[0, breaks, len(frames)]
     pieces = []
     for first, end in zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True):
