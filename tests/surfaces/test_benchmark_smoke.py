@@ -84,6 +84,14 @@ def test_virtual_benchmark_smoke_run(tmp_path: Path) -> None:
     pytest.importorskip("numcodecs")
     result = subprocess.run(
         [sys.executable, str(SCRIPT.with_name("virtual.py")), "--smoke", "--repeats", "1", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr[-4000:]
+    assert "/ open_dataset" in result.stdout and "kerchunk 8 MiB" in result.stdout, result.stdout
+    report = json.loads((tmp_path / "virtual.json").read_text())
+    assert report["smoke"] and set(report["routes"]["open_dataset"]) == {"open", "1%", "full"}
 
 
 def test_study_benchmark_smoke_run(tmp_path: Path) -> None:
@@ -97,11 +105,6 @@ def test_study_benchmark_smoke_run(tmp_path: Path) -> None:
         timeout=300,
     )
     assert result.returncode == 0, result.stderr[-4000:]
-    assert "/ open_dataset" in result.stdout and "kerchunk 8 MiB" in result.stdout, result.stdout
-    report = json.loads((tmp_path / "virtual.json").read_text())
-    assert report["smoke"] and set(report["routes"]["open_dataset"]) == {"open", "1%", "full"}
-
-
     for row in ("stack eager", "stack lazy", "lazy, 2 workers", "outer", "before"):
         assert row in result.stdout, row
     report = json.loads((tmp_path / "study.json").read_text())
