@@ -89,8 +89,9 @@ def start(job: Callable[[int], None], starts: Sequence[int]) -> Callable[[], Non
 
 
 def side_by_side(job: Callable[[int], None], starts: Sequence[int]) -> None:
-    """``job(start)`` for each start, on the pool's threads when there are several (one runs in
-    this thread); the first exception a job raises is raised here, after the others ended."""
+    """``job(start)`` for each start, on the pool's threads when there are several starts (as
+    :func:`start` runs them), a single one in this thread; the first exception a job raises is
+    raised here, after the others ended."""
     if len(starts) > 1:
         start(job, starts)()
     elif starts:
