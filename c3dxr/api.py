@@ -40,7 +40,7 @@ def open_dataset(
     Parameters
     ----------
     source
-        Where the file is: a local path (memory-mapped); ``bytes``, ``bytearray`` or
+        Where the file is: a local path (opened, and read as needed); ``bytes``, ``bytearray`` or
         ``memoryview``; a binary file object (read in place when it can seek, from its byte 0;
         a stream that cannot seek is read to its end at once); an fsspec ``OpenFile``; or a URL
         that fsspec understands (``s3://``, ``https://``, ``zip://member.c3d::archive.zip``,
@@ -64,8 +64,8 @@ def open_dataset(
     Returns
     -------
     xarray.Dataset
-        Lazy; ``ds.close()`` (or leaving ``with open_dataset(...) as ds:``) releases the map or
-        handle, and a later read opens the file again and checks it is the same file.
+        Lazy; ``ds.close()`` (or leaving ``with open_dataset(...) as ds:``) releases the file's
+        descriptor, and a later read opens the file again and checks it is the same file.
 
     Raises
     ------

@@ -1,7 +1,7 @@
 """Lazy data variables: xarray BackendArrays that decode only the frames asked for.
 
 Each array holds a :class:`FrameSource` (the file's byte source, and the data description); it
-is thread-safe and picklable (as a path, URL or bytes, never an open map or connection), so
+is thread-safe and picklable (as a path, URL or bytes, never an open descriptor or connection), so
 dask workers read their own chunks.  The arrays take outer indexing: a list or a step of frames
 reads those frames alone, in as few ranges as they need (:func:`frame_pieces`).  A read decodes
 blocks of frames straight into the output, so the temporary memory stays bounded whatever the
@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -48,11 +49,11 @@ VARIABLES: dict[str, tuple[tuple[str, ...], np.dtype]] = {
 class FrameSource:
     """The data section of one file, read through its :class:`~c3dxr._records.source.ByteSource`.
 
-    The byte source is what the file was opened from (a local map, a buffer, a stream, an
+    The byte source is what the file was opened from (a local file, a buffer, a stream, an
     fsspec file); it pickles as what it was opened from, so dask workers read their own ranges.
-    Each read takes the contiguous range of the frames asked for in one request.  After a block
-    of a map is decoded its pages are handed back to the system, so a full load does not keep
-    the file's pages counted against the process.  The locks are made anew in a forked child.
+    Each read takes the contiguous range of the frames asked for in one request (for a local
+    file, a copy of its own that is freed once the block is decoded).  The locks are made anew
+    in a forked child.
     """
 
     def __init__(self, origin: ByteSource, data: DataDescription) -> None:
@@ -68,9 +69,10 @@ class FrameSource:
         self._lock = threading.Lock()
         self._words, self._pending = OrderedDict(), {}
 
-    def words(self, start: int, stop: int, records: np.ndarray) -> np.ndarray:
+    def words(self, start: int, stop: int, records: Callable[[], np.ndarray]) -> np.ndarray:
         """:func:`~c3dxr.data.point_words` of frames ``start:stop`` (all points), kept for the
         next variable that decodes the same block: points, residuals and camera masks share them.
+        ``records`` reads the block's point records, only when the words are not kept already.
         While another thread works them out (dask computes the variables side by side), this
         waits for its result instead of doing the same pass again."""
         key = (start, stop)
@@ -86,7 +88,7 @@ class FrameSource:
                     break
             pending.wait()  # then the words are kept, or their owner failed and this one claims them
         try:
-            return self.keep_words(start, stop, point_words(records, self.data.layout, self.data.scale))
+            return self.keep_words(start, stop, point_words(records(), self.data.layout, self.data.scale))
         finally:
             self.settle(start, stop)
 
@@ -120,13 +122,8 @@ class FrameSource:
         buffer); the source refuses a file that changed since it was opened."""
         return self.data.frames(self.origin, start, stop)
 
-    def release(self, start: int, stop: int) -> None:
-        """Hand the pages of frames ``start:stop`` back to the system (they stay cached)."""
-        size = self.data.layout.frame_bytes
-        self.origin.release(self.data.data_offset + start * size, (stop - start) * size)
-
     def close(self) -> None:
-        """Release the file's map or handle (a later read opens it again, and checks it)."""
+        """Release the file's descriptor or handle (a later read opens it again, and checks it)."""
         self.origin.close()
 
     def __getstate__(self) -> dict[str, Any]:
@@ -168,7 +165,7 @@ class FrameArray(BackendArray):
         of them, each decoded straight into its rows of the output."""
         frame_key, rest = key[0], key[1:]
         frames, inverse = selected_frames(frame_key, self.shape[0])
-        inner = self._decode(self.source.read(0, 0), rest).shape[1:]
+        inner = self._decode(lambda: self.source.read(0, 0), rest).shape[1:]
         out = np.empty((len(frames), *inner), dtype=self.dtype)
         pieces = frame_pieces(frames, self.source.data.layout.frame_bytes, self.source.block_frames())
 
@@ -176,13 +173,10 @@ class FrameArray(BackendArray):
             first, end = pieces[at]
             chosen = frames[first:end]
             low, high = int(chosen[0]), int(chosen[-1]) + 1
-            raw = self.source.read(low, high)
             if high - low == end - first:  # every frame of the range: decoded in place
-                self._decode(raw, rest, out[first:end], (low, high))
+                self._decode(lambda: self.source.read(low, high), rest, out[first:end], (low, high))
             else:
-                self._decode(raw[chosen - low], rest, out[first:end])
-            del raw
-            self.source.release(low, high)
+                self._decode(lambda: self.source.read(low, high)[chosen - low], rest, out[first:end])
 
         threads.side_by_side(piece, range(len(pieces)))
         if inverse is not None:
@@ -191,31 +185,32 @@ class FrameArray(BackendArray):
 
     def _decode(
         self,
-        raw: np.ndarray,
+        frames: Callable[[], np.ndarray],
         rest: tuple[int | slice, ...],
         out: np.ndarray | None = None,
         block: tuple[int, int] | None = None,
     ) -> np.ndarray:
         """Decode this variable from a block of frames (into ``out`` if given); ``rest`` indexes
-        the other dimensions."""
+        the other dimensions.  ``frames`` reads the block, only if its bytes are needed (residuals
+        and camera masks of a block whose point words are kept need none)."""
         data = self.source.data
         if self.variable == "analogs":
             channel = rest[1] if len(rest) > 1 else slice(None)
-            samples = outer(raw["analogs"], rest)
+            samples = outer(frames()["analogs"], rest)
             scale, offset = data.analog_scale[channel], data.analog_offset[channel]
             return decode_analogs(samples, data.layout, scale, offset, data.gen_scale, out)
         point = rest[0] if rest else slice(None)
-        records = raw["points"][:, point]
         # a whole block of whole frames shares its words between the point variables
         shared = block if _whole(point) else None
         if self.variable in ("residuals", "camera_masks"):
             if shared is not None:
-                words = self.source.words(*shared, records)
+                words = self.source.words(*shared, lambda: frames()["points"][:, point])
             else:
-                words = point_words(records, data.layout, data.scale)
+                words = point_words(frames()["points"][:, point], data.layout, data.scale)
             if self.variable == "residuals":
                 return residuals_from_words(words, data.scale, out)
             return camera_masks_from_words(words, out)
+        records = frames()["points"][:, point]
         words = np.empty(records.shape[:-1], dtype=np.int16)  # the coordinates' pass works them out too
         owner = shared is not None and self.source.claim(*shared)
         try:

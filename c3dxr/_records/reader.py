@@ -1,11 +1,11 @@
 """Record layer: a C3D file as records (header, parameters, a resolved description of its data).
 
-:class:`C3DFile` reads a file through its :class:`~.source.ByteSource` (a map of a local file,
-a buffer, a stream or ranged requests, see :mod:`.source`), which the lazy data keeps.  It locates the
+:class:`C3DFile` reads a file through its :class:`~.source.ByteSource` (a local file read by
+positioned reads, a buffer, a stream or ranged requests, see :mod:`.source`), which the lazy data keeps.  It locates the
 sections, decodes the header and parameters, and resolves what the data section holds
 (processor, storage, counts, rates, first frame, frame count, analog scaling) with the
 cross-checks and repairs of the format notes (docs/format.md §6.5, §6.6, §7.1.1, §8).  Every
-repair goes through the ``errors=`` policy.  Stored frames are views of the bytes the source
+repair goes through the ``errors=`` policy.  Stored frames are arrays over the bytes the source
 reads (:meth:`C3DFile.raw_frames`).  Writing, the same tables run backwards, is in :mod:`.writer`;
 the ROTATION section in :mod:`.rotation`.
 
@@ -49,7 +49,7 @@ class DataDescription:
 
     def frames(self, source: ByteSource, start: int = 0, stop: int | None = None) -> np.ndarray:
         """Structured array of stored frames ``start:stop`` (0-based), read from ``source`` in
-        one range (a view of a map or buffer).
+        one range (a copy read from a local file, or a view of a buffer).
 
         Raises
         ------
@@ -109,7 +109,7 @@ class C3DFile:
         errors: ErrorPolicy = "warn",
         storage_options: dict[str, Any] | None = None,
     ) -> C3DFile:
-        """Open a file wherever it is: a path (memory-mapped), bytes, a file object, an fsspec
+        """Open a file wherever it is: a path (read by positioned reads), bytes, a file object, an fsspec
         ``OpenFile`` or a URL (see :func:`~.source.open_source`, which takes the same).
 
         Raises
@@ -125,7 +125,7 @@ class C3DFile:
             raise
 
     def close(self) -> None:
-        """Release the source's map or handle (the lazy arrays of a Dataset share it)."""
+        """Release the source's descriptor or handle (the lazy arrays of a Dataset share it)."""
         self.source.close()
 
     def __enter__(self) -> C3DFile:
@@ -612,6 +612,6 @@ class C3DFile:
     # -- frames ---------------------------------------------------------------------------
 
     def raw_frames(self, start: int = 0, stop: int | None = None) -> np.ndarray:
-        """Structured array of stored frames ``start:stop`` (0-based), without copying a map
-        or buffer."""
+        """Structured array of stored frames ``start:stop`` (0-based), over the bytes the
+        source reads (a buffer's are not copied)."""
         return self.data.frames(self.source, start, stop)

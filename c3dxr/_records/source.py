@@ -5,11 +5,11 @@
 into a :class:`ByteSource`: its size, and byte ranges read on demand.  Each kind reads in its
 own way (docs/remote.md §2):
 
-* a local path is memory-mapped at open, and identified (device, inode, size, modification
-  time); every read checks, before it touches the map, that the file is still the one
-  identified, so a file truncated or rewritten in place gives a :class:`~c3dxr.C3DError`
-  instead of wrong values or a SIGBUS (a truncation in the moment a block is being copied is
-  not caught: docs/remote.md §5);
+* a local path is opened at open, and identified (device, inode, size, modification time);
+  ranges are read by positioned reads into buffers of their own (no memory map, so a file cut
+  meanwhile gives a short read, never a SIGBUS), and every read checks that the file is still
+  the one identified, so a file truncated or rewritten in place gives a :class:`~c3dxr.C3DError`
+  instead of wrong values;
 * a buffer is kept as it is;
 * a seekable file object is read by ``seek`` and ``read`` (the caller keeps it open); a stream
   that cannot seek is read to its end once, at open;
@@ -17,7 +17,7 @@ own way (docs/remote.md §2):
   kept in a bounded cache so that the variables of one selection share one request.
 
 Sources pickle as what they were opened from (an absolute path and its identity, a URL and its
-filesystem's options, the bytes), never as an open map or connection.  fsspec is imported only
+filesystem's options, the bytes), never as an open descriptor or connection.  fsspec is imported only
 for a URL or an ``OpenFile``.
 Imports: the standard library, the errors module and :mod:`.threads` only (fsspec inside
 functions; never numpy or xarray).
@@ -25,9 +25,7 @@ functions; never numpy or xarray).
 
 from __future__ import annotations
 
-import contextlib
 import io
-import mmap
 import os
 import stat
 import threading
@@ -134,11 +132,8 @@ class ByteSource:
             raise IndexError(f"byte {key} is past the end of {self.name} ({self.size} bytes)")
         return self.read(key, 1)[0]
 
-    def release(self, offset: int, length: int) -> None:  # noqa: B027  (nothing to release but for maps)
-        """Hand the pages of a range that was read back to the system (a memory map's only)."""
-
     def close(self) -> None:  # noqa: B027  (most kinds hold nothing)
-        """Release the map or handle; a later read opens the file again (and checks it)."""
+        """Release the descriptor or cache; a later read opens the file again (and checks it)."""
 
     def __enter__(self) -> ByteSource:
         return self
@@ -162,119 +157,136 @@ class MemoryBuffer(ByteSource):
         return MemoryBuffer, (bytes(self.data), self.name)
 
 
-class MappedFile(ByteSource):
-    """A local file, memory-mapped while open and identified by (device, inode, size, mtime).
+READ_PIECE = 1 << 30  # the most one pread asks for (Linux reads at most 2 GiB - 4 KiB at a time)
 
-    Opening maps the file and records its identity; every read first checks that the mapped
-    file's size (``mmap.size()``, an ``fstat`` of the map's own descriptor) and, while the path
-    still names that file, its modification time are unchanged: a file truncated or rewritten in
-    place is refused before a page of it is touched.  A file replaced by a rename does not
-    disturb a Dataset already open (the map holds the old file), and :meth:`close` lets it go, so
-    the path can then be replaced on every system.  Closed or unpickled in another process, the
-    source maps the path again at the next read and refuses it if it is no longer the same file.
-    The map is the only descriptor held open.
+if hasattr(os, "pread"):
+    _pread = os.pread
+else:  # Windows: a seek and a read under one lock (the duplicates of a descriptor share its position)
+    _SEEK_LOCK = threading.Lock()
+
+    def _pread(fd: int, length: int, offset: int) -> bytes:
+        with _SEEK_LOCK:
+            os.lseek(fd, offset, os.SEEK_SET)
+            return os.read(fd, length)
+
+
+def read_range(fd: int, offset: int, length: int) -> bytes | bytearray:
+    """Bytes ``offset:offset + length`` of an open file, by positioned reads: fewer only where the
+    file ends sooner (it shrank).  A copy, so no page of the file is touched after it returns."""
+    first = _pread(fd, min(length, READ_PIECE), offset)
+    if len(first) == length or not first:
+        return first
+    buffer, done = bytearray(length), len(first)  # over a GiB, or a short read: fill it piece by piece
+    buffer[:done] = first
+    while done < length:
+        piece = _pread(fd, min(length - done, READ_PIECE), offset + done)
+        if not piece:
+            return buffer[:done]
+        buffer[done : done + len(piece)] = piece
+        done += len(piece)
+    return buffer
+
+
+class LocalFile(ByteSource):
+    """A local file, held open and identified by (device, inode, size, mtime).
+
+    Reads are positioned reads (``os.pread``) into buffers of their own, never views of a memory
+    map: a file cut by another program, even while a block is being read, gives a short read
+    (a :class:`~c3dxr.C3DError`), never a SIGBUS.  After each read the open file's size and
+    modification time (``fstat`` of the descriptor held) are checked against those recorded at
+    open: a file truncated or rewritten in place is refused instead of read as it is now.  A
+    file replaced by a rename does not disturb a Dataset already open (the descriptor holds the
+    old file), and :meth:`close` lets it go, so the path can then be replaced on every system.
+    Closed or unpickled in another process, the source opens the path again at the next read
+    and refuses it if it is no longer the same file.  The descriptor is the only one held open.
     """
 
     def __init__(self, path: str | os.PathLike[str], *, identity: tuple[int, int, int, int] | None = None) -> None:
         self.path = Path(os.path.abspath(path))  # absolute: a later chdir, or another process, finds it
         self.name = str(path)
         self._lock = threading.Lock()
-        self._map: mmap.mmap | None = None
-        self._view: memoryview | None = None
+        self._fd: int | None = None
         self.identity = identity
-        self._open()
+        with self._lock:
+            self._descriptor()
         threads.renew_after_fork(self)
 
-    def _open(self) -> memoryview:
-        """The map's view, opening and mapping the file first if needed (under the lock)."""
-        with self._lock:
-            if self._view is not None:
-                return self._view
-            try:
-                if not stat.S_ISREG(os.stat(self.path).st_mode):  # a FIFO would block the open
-                    raise C3DError(f"{self.name}: not a regular file")
-                fd = os.open(self.path, os.O_RDONLY | getattr(os, "O_BINARY", 0))
-            except FileNotFoundError as exc:
-                raise C3DError(f"{self.name}: no such file (it was there at open)") from exc
-            try:
-                info = os.fstat(fd)
-                if not stat.S_ISREG(info.st_mode):
-                    raise C3DError(f"{self.name}: not a regular file")
-                identity = (info.st_dev, info.st_ino, info.st_size, info.st_mtime_ns)
-                if self.identity is not None and identity != self.identity:
-                    raise C3DError(f"{self.name}: the file changed since it was opened (size, inode or time differ)")
-                if info.st_size == 0:
-                    raise C3DError(f"{self.name}: the file is empty")
-                self._map = mmap.mmap(fd, 0, access=mmap.ACCESS_READ)  # holds a descriptor of its own
-            finally:
-                os.close(fd)
-            self.identity, self.size = identity, info.st_size
-            self._view = memoryview(self._map)
-            return self._view
+    def _descriptor(self) -> int:
+        """The open file's descriptor, opening and identifying the file first if needed (the
+        caller holds the lock)."""
+        if self._fd is not None:
+            return self._fd
+        try:
+            if not stat.S_ISREG(os.stat(self.path).st_mode):  # a FIFO would block the open
+                raise C3DError(f"{self.name}: not a regular file")
+            fd = os.open(self.path, os.O_RDONLY | getattr(os, "O_BINARY", 0))
+        except FileNotFoundError as exc:
+            raise C3DError(f"{self.name}: no such file (it was there at open)") from exc
+        try:
+            info = os.fstat(fd)
+            if not stat.S_ISREG(info.st_mode):
+                raise C3DError(f"{self.name}: not a regular file")
+            identity = (info.st_dev, info.st_ino, info.st_size, info.st_mtime_ns)
+            if self.identity is not None and identity != self.identity:
+                raise C3DError(f"{self.name}: the file changed since it was opened (size, inode or time differ)")
+            if info.st_size == 0:
+                raise C3DError(f"{self.name}: the file is empty")
+        except BaseException:
+            os.close(fd)
+            raise
+        self._fd, self.identity, self.size = fd, identity, info.st_size
+        return fd
 
-    def check(self) -> None:
+    def check(self, fd: int) -> None:
         """Refuse a file that changed since it was identified (truncated, rewritten in place).
+
+        Parameters
+        ----------
+        fd
+            A descriptor of the file (the one held, or a duplicate of it).
 
         Raises
         ------
         C3DError
             Its size or modification time differ from those recorded at open.
         """
-        buffer, identity = self._map, self.identity
-        if buffer is None or identity is None:
-            return
+        assert self.identity is not None
+        info = os.fstat(fd)
+        size, mtime = self.identity[2:]
+        if info.st_size != size:
+            raise C3DError(f"{self.name}: the file changed since it was opened ({size} bytes then, {info.st_size} now)")
+        if info.st_mtime_ns != mtime:
+            raise C3DError(f"{self.name}: the file changed since it was opened (it was written to in place)")
+
+    def _fetch(self, offset: int, length: int) -> bytes | bytearray:
+        with self._lock:  # a duplicate that a close() in another thread cannot take away mid-read
+            fd = os.dup(self._descriptor())
         try:
-            size = buffer.size()  # the mapped file's size now, whatever the path names
-        except (OSError, ValueError):  # closed meanwhile by another thread: the next read maps it again
-            return
-        if size != identity[2]:
-            raise C3DError(f"{self.name}: the file changed since it was opened ({identity[2]} bytes then, {size} now)")
-        with contextlib.suppress(OSError):  # gone from the path: only its size can be checked
-            info = os.stat(self.path)
-            if (info.st_dev, info.st_ino) == identity[:2] and info.st_mtime_ns != identity[3]:
-                raise C3DError(f"{self.name}: the file changed since it was opened (it was written to in place)")
-
-    def _fetch(self, offset: int, length: int) -> memoryview:
-        view = self._open()
-        self.check()
-        return view[offset : offset + length]
-
-    def release(self, offset: int, length: int) -> None:
-        buffer = self._map
-        if buffer is None or not hasattr(mmap, "MADV_DONTNEED") or length <= 0:
-            return
-        first = offset // mmap.PAGESIZE * mmap.PAGESIZE
-        last = min(offset + length, len(buffer))
-        if last > first:
-            with contextlib.suppress(OSError, ValueError):
-                buffer.madvise(mmap.MADV_DONTNEED, first, last - first)
+            data = read_range(fd, offset, length)
+            self.check(fd)  # after the read: a change before or during it is seen
+        finally:
+            os.close(fd)
+        return data
 
     def close(self) -> None:
         with self._lock:
-            view, buffer = self._view, self._map
-            self._view = self._map = None
-        # Arrays may still view the frames (kept by a caller or a traceback): the map then
-        # closes when the last of them goes, and raising here would hide the real error.
-        if view is not None:
-            with contextlib.suppress(BufferError):
-                view.release()
-        if buffer is not None:
-            with contextlib.suppress(BufferError):
-                buffer.close()
+            fd, self._fd = self._fd, None
+        if fd is not None:
+            os.close(fd)
 
     def after_fork(self) -> None:
         """In a forked child: a fresh lock (a thread of the parent may have held this one)."""
         self._lock = threading.Lock()
 
     def __reduce__(self) -> tuple[Any, ...]:
-        return _mapped_again, (str(self.path), self.name, self.identity, self.size)
+        return _opened_again, (str(self.path), self.name, self.identity, self.size)
 
 
-def _mapped_again(path: str, name: str, identity: tuple[int, int, int, int], size: int) -> MappedFile:
-    """A pickled :class:`MappedFile`, mapped again at its first read (and checked then)."""
-    source = MappedFile.__new__(MappedFile)
+def _opened_again(path: str, name: str, identity: tuple[int, int, int, int], size: int) -> LocalFile:
+    """A pickled :class:`LocalFile`, opened again at its first read (and checked then)."""
+    source = LocalFile.__new__(LocalFile)
     source.path, source.name, source.identity, source.size = Path(path), name, identity, size
-    source._lock, source._map, source._view = threading.Lock(), None, None
+    source._lock, source._fd = threading.Lock(), None
     threads.renew_after_fork(source)
     return source
 
@@ -386,7 +398,7 @@ def open_source(target: Any, *, storage_options: dict[str, Any] | None = None) -
     Returns
     -------
     ByteSource
-        Opened: a path is mapped, a URL's size is known.
+        Opened: a path is open (and identified), a URL's size is known.
 
     Raises
     ------
@@ -415,7 +427,7 @@ def open_source(target: Any, *, storage_options: dict[str, Any] | None = None) -
         assert path is not None
         if not os.path.exists(path):
             raise FileNotFoundError(f"{path}: no such file")
-        source = MappedFile(path)
+        source = LocalFile(path)
     elif is_fsspec_file(target):
         source = RemoteFile(target.fs, target.path, name)
     elif isinstance(target, (str, os.PathLike)):

@@ -19,7 +19,7 @@ import pytest
 import xarray as xr
 
 import c3dxr
-from c3dxr._records.source import MappedFile, MemoryBuffer, open_source
+from c3dxr._records.source import LocalFile, MemoryBuffer, open_source
 from tests.support.synthetic import c3d_bytes
 
 
@@ -67,7 +67,7 @@ def test_replaced_by_a_rename_the_open_dataset_keeps_its_file(trial, tmp_path) -
     ds = c3dxr.open_dataset(path)
     other = tmp_path / "other.c3d"
     other.write_bytes(_trial(3))
-    os.replace(other, path)  # the map holds the file that was opened
+    os.replace(other, path)  # the descriptor holds the file that was opened
     xr.testing.assert_identical(ds.load(), expected)
 
 
@@ -104,7 +104,7 @@ def test_a_pickled_relative_path_opens_in_another_working_directory(trial, monke
 def test_an_unpickled_source_refuses_a_file_changed_meanwhile(trial) -> None:
     path, _ = trial
     again = pickle.loads(pickle.dumps(open_source(path)))
-    assert isinstance(again, MappedFile) and again._map is None  # nothing mapped until the first read
+    assert isinstance(again, LocalFile) and again._fd is None  # nothing opened until the first read
     path.write_bytes(_trial(4))
     with pytest.raises(c3dxr.C3DError, match="changed since it was opened"):
         again.read(0, 10)
@@ -118,15 +118,15 @@ def test_bytes_pickle_as_bytes() -> None:
 
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="no fork on this system")
 def test_a_child_forked_while_the_locks_are_held_reads(trial) -> None:
-    """A thread of the parent holds the frame source's and the map's locks at the fork; the
+    """A thread of the parent holds the frame source's and the file's locks at the fork; the
     child (where that thread does not exist) must still read, not wait for ever."""
     path, data = trial
     ds = c3dxr.open_dataset(path)
-    frames, mapped = ds.points.variable._data.array.source, _source_of(ds)
+    frames, local = ds.points.variable._data.array.source, _source_of(ds)
     held, release = threading.Event(), threading.Event()
 
     def hold() -> None:
-        with frames._lock, mapped._lock:
+        with frames._lock, local._lock:
             held.set()
             release.wait(30)
 
@@ -138,7 +138,7 @@ def test_a_child_forked_while_the_locks_are_held_reads(trial) -> None:
     if pid == 0:  # the child: exit 0 only when it read the right values within 20 s
         signal.alarm(20)
         try:
-            mapped.close()  # takes the map's lock
+            local.close()  # takes the file's lock
             ok = float(np.nansum(ds.load().points.values)) == expected
             os._exit(0 if ok else 1)
         except BaseException:
@@ -159,27 +159,96 @@ def test_a_fifo_named_c3d_is_refused_without_blocking(tmp_path) -> None:
         c3dxr.open_dataset(fifo)
 
 
-def test_truncated_during_a_load_is_refused_at_the_next_block(trial, monkeypatch) -> None:
-    """Another program cuts the file while a load decodes it block by block: the next block
-    refuses it (one thread, so that no block is being copied at the moment of the cut)."""
-    from c3dxr._model import lazy
-    from c3dxr._records import threads
+# A file cut while a load reads it.  The child processes below report how they ended; a SIGBUS
+# (what reading a memory map of a cut file gives) shows as a negative return code.
 
+_CUT_AFTER_THE_FIRST_READ = """
+import sys
+import c3dxr
+from c3dxr._model import lazy
+from c3dxr._records import threads
+
+path = sys.argv[1]
+threads.THREADS = 1
+lazy.BLOCK_BYTES = 50 * (4 * 4 * 5 + 4 * 2 * 3)  # 50 frames a block: 8 blocks
+reads = []
+original = lazy.FrameSource.read
+
+def cut_after_the_first(self, start, stop):
+    frames = original(self, start, stop)
+    if stop > start:  # not the empty read that gives the decoded shape
+        reads.append((start, stop))
+    if len(reads) == 1 and stop > start:  # the block's bytes are read, not yet decoded: cut the file under them
+        with open(path, "r+b") as f:
+            f.truncate(512)  # the header's block only: every page of the frames is gone
+    return frames
+
+lazy.FrameSource.read = cut_after_the_first
+ds = c3dxr.open_dataset(path)
+try:
+    ds.points.values
+except c3dxr.C3DError as error:
+    print(reads, error)
+    sys.exit(0)
+sys.exit(3)  # read without a complaint: wrong
+"""
+
+
+def test_cut_between_reading_a_block_and_decoding_it(trial) -> None:
+    """The first block is decoded from the bytes already read (a copy, not pages of the file
+    that are gone), the next block's read is refused."""
     path, _ = trial
-    monkeypatch.setattr(threads, "THREADS", 1)
-    monkeypatch.setattr(lazy, "BLOCK_BYTES", 50 * (4 * 4 * 5 + 4 * 2 * 3))  # 50 frames a block: 8 blocks
-    released = []
-    original = lazy.FrameSource.release
+    child = subprocess.run(
+        [sys.executable, "-c", _CUT_AFTER_THE_FIRST_READ, str(path)], capture_output=True, text=True, timeout=120
+    )
+    assert child.returncode == 0, (child.returncode, child.stderr[-2000:])
+    assert (
+        child.stdout.startswith("[(0, 50)] ")
+        and "changed since it was opened (43008 bytes then, 512 now)" in child.stdout
+    )
 
-    def cut_after_the_first(self, start, stop):
-        original(self, start, stop)
-        released.append((start, stop))
-        if len(released) == 1:
-            with open(path, "r+b") as f:
-                f.truncate(5000)
 
-    monkeypatch.setattr(lazy.FrameSource, "release", cut_after_the_first)
+_CUT_WHILE_LOADING = """
+import os, random, sys, threading, time
+import c3dxr
+
+path, data = sys.argv[1], open(sys.argv[1], "rb").read()
+outcomes = {"loaded": 0, "refused": 0}
+for attempt in range(int(sys.argv[2])):
+    with open(path, "wb") as f:
+        f.write(data)
     ds = c3dxr.open_dataset(path)
-    with pytest.raises(c3dxr.C3DError, match="changed since it was opened"):
-        ds.points.values  # noqa: B018
-    assert released == [(0, 50)]
+    delay = random.Random(attempt).uniform(0, float(sys.argv[3]))
+
+    def cut():
+        time.sleep(delay)
+        with open(path, "r+b") as f:
+            f.truncate(4096)
+
+    cutter = threading.Thread(target=cut)
+    cutter.start()
+    try:
+        ds.load()
+        outcomes["loaded"] += 1  # the cut came after the last read
+    except c3dxr.C3DError as error:
+        assert "changed since it was opened" in str(error) or "gave" in str(error), error
+        outcomes["refused"] += 1
+    cutter.join()
+    ds.close()
+print(outcomes["loaded"], outcomes["refused"])
+"""
+
+
+def test_cut_at_random_moments_of_multithreaded_loads(tmp_path) -> None:
+    """Another program truncates the file at a random moment of a load on all threads (most
+    cuts land while blocks are being read and decoded): every load ends loaded or refused."""
+    rng = np.random.default_rng(7)
+    path = tmp_path / "big.c3d"
+    path.write_bytes(c3d_bytes(rng.normal(0, 100, size=(20000, 60, 3)), analogs=rng.normal(0, 1, size=(20000, 10, 8))))
+    # Loading the 26 MB file takes tens of milliseconds; the cuts are spread over 30 ms.
+    child = subprocess.run(
+        [sys.executable, "-c", _CUT_WHILE_LOADING, str(path), "40", "0.03"], capture_output=True, text=True, timeout=300
+    )
+    assert child.returncode == 0, (child.returncode, child.stderr[-2000:])
+    loaded, refused = map(int, child.stdout.split())
+    assert loaded + refused == 40 and refused > 0

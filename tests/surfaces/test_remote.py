@@ -140,11 +140,11 @@ def test_with_block_releases_every_kind(tmp_path, http) -> None:
     for name, source in _routes(path, tmp_path, http).items():
         with c3dxr.open_dataset(source) as ds:
             assert ds.points.isel(frame=slice(0, 3)).shape[0] == 3, name
-    # the local map is let go at the end of the block: the file can be replaced and opened anew
+    # the local file is let go at the end of the block: it can be replaced and opened anew
     with c3dxr.open_dataset(path) as ds:
         first = ds.points.values
         frames = ds.points.variable._data.array.source.origin  # the file's ByteSource
-    assert frames._map is None
+    assert frames._fd is None
     replacement = tmp_path / "other.c3d"
     replacement.write_bytes(corpus_path(rows[0]).read_bytes())
     os.replace(replacement, path)
