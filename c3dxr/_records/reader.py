@@ -238,11 +238,14 @@ class C3DFile:
         declared = self._declared_frames()
         data_offset = self._data_offset(parameter_block)
         unsigned = [s.upper() for s in self.strings("ANALOG", "FORMAT")][:1] == ["UNSIGNED"]
+        available = max(self.size - data_offset, 0)
+        # the smallest a point (4 int16 words) or a channel's samples of a frame take in the data
+        channels = self._believed("ANALOG", channels, available // (2 * subsamples), data_offset)
+        points = self._believed("POINT", points, available // 8, data_offset)
 
         def layout(is_float: bool, n_points: int) -> FrameLayout:
             return FrameLayout(self.processor, is_float, n_points, subsamples, channels, unsigned)
 
-        available = max(self.size - data_offset, 0)
         if scale == 0 or not np.isfinite(scale):
             fits_int = layout(False, points).frame_bytes * declared <= available
             is_float = not fits_int
@@ -297,6 +300,27 @@ class C3DFile:
             analog_offset=analog_offset,
             gen_scale=gen_scale,
         )
+
+    def _believed(self, group: str, count: int, stored: int, data_offset: int) -> int:
+        """A point or channel count no larger than the file's bytes justify, so that arrays sized
+        by it stay in proportion to the file: what one frame of the data section can hold
+        (``stored``), or the labels the parameter section spells out (each takes bytes of the
+        file; empty strings declared by dimensions take none).  A real file, with frames or
+        labels, is never cut (docs/format.md §8)."""
+        named = sum(
+            int(np.prod(p.dims[1:], dtype=np.int64))
+            for p in self.parts(group, "LABELS")
+            if p.type == CHAR and p.dims and p.dims[0] > 0
+        )
+        supported = max(stored, named)
+        if count <= supported:
+            return count
+        kind = "points" if group == "POINT" else "analog channels"
+        report(
+            self.errors,
+            f"{self.name}: {count} {kind} declared, but the data section (from byte {data_offset}, {max(self.size - data_offset, 0)} bytes) holds no frame of them and {group}:LABELS names {named}; using {supported}",
+        )
+        return supported
 
     def _point_rate(self) -> float:
         """POINT:RATE, or the header's frame rate where the parameter is missing or not positive

@@ -19,7 +19,7 @@ from c3dxr._records.parameter import CHAR, Group, Parameter, ParameterSection, d
 from c3dxr._records.processor import PROCESSORS
 from c3dxr._records.rotation import encode_rotations
 from c3dxr.trial import open_trials
-from tests.support.synthetic import c3d_bytes
+from tests.support.synthetic import c3d_bytes, patch_header
 
 XYZ = np.random.default_rng(3).uniform(-100, 100, (20, 2, 3))
 
@@ -55,6 +55,47 @@ def test_float_counts_beyond_16_bits_ignored(tmp_path: Path, used: float) -> Non
     with pytest.raises(c3dxr.C3DError, match="more than a count holds"):
         c3dxr.open_dataset(path, errors="raise")
     assert _open(path).sizes["channel"] == 0  # header words 3 and 10 say no analogs
+
+
+def _peak_of_open_and_load(data: bytes) -> tuple[xr.Dataset, int]:
+    """The Dataset of ``data``, loaded, and the peak of Python and numpy allocations meanwhile."""
+    _open(c3d_bytes(XYZ, analogs=np.zeros((20, 1, 2)))).load()  # imports and caches first
+    tracemalloc.start()
+    try:
+        ds = c3dxr.open_dataset(data, errors="ignore").load()
+        return ds, tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+@pytest.mark.parametrize("storage", ["int", "float"])
+def test_counts_bounded_by_the_file(storage: str) -> None:
+    # 65535 channels (ANALOG:USED) or points (POINT:USED and header word 2) in a file of 1.5 KB
+    # (int) or 2 KB (float): header, parameters, then the data from byte 1024 (block 3), which
+    # cannot hold one frame of them.  What it holds is counted in the smallest word (int16):
+    # 512 or 1024 bytes hold 256 or 512 samples of a frame, or 64 or 128 points (4 words each).
+    expected = {"int": {"channel": 256, "point": 64}, "float": {"channel": 512, "point": 128}}[storage]
+    for group, dim, extra, header in (
+        ("ANALOG", "channel", {"ANALOG:USED": 65535, "ANALOG:RATE": 100.0}, {}),
+        ("POINT", "point", {"POINT:USED": 65535}, {"point_count": 65535}),
+    ):
+        data = patch_header(c3d_bytes(XYZ, storage=storage, extra=extra), **header)
+        kind = "analog channels" if group == "ANALOG" else "points"
+        with pytest.raises(c3dxr.C3DError, match=f"65535 {kind} declared, but the data section \\(from byte 1024,"):
+            c3dxr.open_dataset(data, errors="raise")
+        ds, peak = _peak_of_open_and_load(data)
+        assert ds.sizes[dim] == expected[dim] == (len(data) - 1024) // 2 // (4 if group == "POINT" else 1)
+        # the Dataset of a 2 KB file at most a few hundred times its size (before: 18-19 MiB of
+        # labels, scales and offsets for 65535 channels or points)
+        assert peak < 200 * len(data), (group, peak)
+
+
+def test_counts_kept_for_labelled_channels_and_points_without_frames() -> None:
+    # a template of 300 labelled points and channels and no frame: each label takes bytes
+    labels = [f"L{k}" for k in range(300)]
+    data = c3d_bytes(np.zeros((0, 300, 3)), analogs=np.zeros((0, 1, 300)), point_labels=labels, channel_labels=labels)
+    ds = c3dxr.open_dataset(data, errors="raise")
+    assert ds.sizes["point"] == ds.sizes["channel"] == 300 and ds.sizes["frame"] == 0
 
 
 def _rotation_file(frames_stored: int, **extra: object) -> bytes:
