@@ -13,6 +13,7 @@ import os
 import secrets
 import socket
 import stat
+import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -214,6 +215,8 @@ def _point(group: str, name: str, section: ParameterSection, block: int) -> bool
 
 
 TEMPORARY_TAG = "c3dxr-partial"  # in the name of every temporary file: .NAME.HOST.PID.TOKEN.c3dxr-partial
+STALE_SECONDS = 3600.0  # a dead writer's temporary this old is removed by the next write into its folder
+_SWEPT: dict[str, float] = {}  # folder -> when (time.monotonic) a write last removed stale temporaries there
 
 
 def write_file(
@@ -226,11 +229,15 @@ def write_file(
 
     Without ``overwrite`` the temporary file is hard-linked to ``path``, which fails when any
     file (or link, even a dangling one) of that name exists, at that moment: of two writers,
-    one gets :class:`FileExistsError`.  (A file system without hard links falls back to a
-    check and a rename.)  With ``overwrite``, a ``path`` that is a symbolic link is written
-    through: the file it points to is replaced (or created), the link stays.  A replaced file keeps its permission bits; a new one
-    gets 0o666 less the umask.  The temporary file's name says it is c3dxr's, on which host and
-    by which process (:func:`remove_stale_temporaries` removes those of dead processes).
+    one gets :class:`FileExistsError`.  A file system without hard links (FAT, exFAT, some
+    network shares) is just as exclusive: an empty placeholder takes the name by an exclusive
+    create (``O_CREAT | O_EXCL``), and the rename then replaces it; meanwhile the name holds an
+    empty file, never a partial one.  With ``overwrite``, a ``path`` that is a symbolic link is
+    written through: the file it points to is replaced (or created), the link stays.  A replaced
+    file keeps its permission bits; a new one gets 0o666 less the umask.  The temporary file's
+    name says it is c3dxr's, on which host and by which process; after a write, the
+    temporaries that killed writers of this host left in the folder more than STALE_SECONDS
+    ago are removed (at most once per STALE_SECONDS and folder; :func:`remove_stale_temporaries`).
     """
     path = Path(path)
     if not overwrite and os.path.lexists(path):  # as O_CREAT | O_EXCL: a link, even dangling, exists
@@ -258,32 +265,74 @@ def write_file(
         with contextlib.suppress(FileNotFoundError):
             os.unlink(temporary)
         raise
+    _sweep(path.parent)
 
 
 def _create(temporary: Path, path: Path) -> None:
     """Move ``temporary`` to ``path`` only if no file of that name exists, atomically: a hard
-    link fails with FileExistsError when it does."""
+    link fails with FileExistsError when it does; without hard links, an exclusive create of an
+    empty placeholder does, and the rename replaces the placeholder."""
     try:
         os.link(temporary, path)
     except FileExistsError:
         raise FileExistsError(f"{path} exists; pass overwrite=True to replace it") from None
-    except OSError:  # no hard links here (FAT, some network shares): check, then rename
-        if os.path.lexists(path):
-            raise FileExistsError(f"{path} exists; pass overwrite=True to replace it") from None
-        os.replace(temporary, path)
+    except OSError:  # no hard links here (FAT, some network shares): EPERM, ENOTSUP, ...
+        placeholder = _claim(path)
+        try:
+            os.replace(temporary, path)
+        except BaseException:
+            with contextlib.suppress(OSError):  # the placeholder, if it is still the one made here
+                info = os.lstat(path)
+                if (info.st_dev, info.st_ino) == placeholder:
+                    os.unlink(path)
+            raise
         return
     os.unlink(temporary)
 
 
-def remove_stale_temporaries(folder: str | os.PathLike[str]) -> list[Path]:
+def _claim(path: Path) -> tuple[int, int]:
+    """Take ``path`` with an empty file by an exclusive create (refused when any file or link of
+    that name exists, at that moment) and return its (device, inode)."""
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
+    except FileExistsError:
+        raise FileExistsError(f"{path} exists; pass overwrite=True to replace it") from None
+    try:
+        info = os.fstat(fd)
+    finally:
+        os.close(fd)
+    return info.st_dev, info.st_ino
+
+
+def _sweep(folder: Path) -> None:
+    """After a write: remove the stale temporaries of ``folder`` (those of writers of this host
+    that died more than STALE_SECONDS ago), once per STALE_SECONDS and folder in a process, so
+    that writing many files into one folder does not list it each time.  Never fails the write."""
+    key, now = os.path.abspath(folder), time.monotonic()
+    last = _SWEPT.get(key)
+    if last is not None and now - last < STALE_SECONDS:
+        return
+    _SWEPT[key] = now
+    with contextlib.suppress(OSError):
+        remove_stale_temporaries(folder, older_than=STALE_SECONDS)
+
+
+def remove_stale_temporaries(folder: str | os.PathLike[str], *, older_than: float = 0.0) -> list[Path]:
     """Remove the temporary files that writers on this host left in ``folder`` when they were
-    killed (their process is gone), and return their paths.  Temporaries of running writers and
-    of other hosts are left alone.
+    killed (their process is gone), and return their paths.  Temporaries of running writers, of
+    other hosts, and files this process may not remove are left alone.
+
+    Every write does this too, for the temporaries last written to more than an hour ago
+    (``older_than=3600``), in the folder it wrote into (at most once an hour per folder): the
+    age guards against a writer of another PID namespace (a container sharing the folder and
+    the host name), whose process id means nothing here.
 
     Parameters
     ----------
     folder
         The folder of the written files.
+    older_than
+        Seconds since a temporary was last written to, below which it is kept.
 
     Returns
     -------
@@ -298,7 +347,9 @@ def remove_stale_temporaries(folder: str | os.PathLike[str]) -> list[Path]:
             continue
         if _running(int(parts[-3])):
             continue
-        with contextlib.suppress(FileNotFoundError):
+        with contextlib.suppress(FileNotFoundError, PermissionError):
+            if older_than > 0 and time.time() - candidate.stat().st_mtime < older_than:
+                continue
             candidate.unlink()
             removed.append(candidate)
     return removed

@@ -1,7 +1,9 @@
-"""The edges of the atomic write: exclusive create, symlinks, permissions, stale temporaries."""
+"""The edges of the atomic write: exclusive create (with and without hard links), symlinks,
+permissions, stale temporaries and their automatic removal."""
 
 from __future__ import annotations
 
+import errno
 import os
 import signal
 import socket
@@ -13,36 +15,103 @@ from pathlib import Path
 
 import pytest
 
-from c3dxr._records.writer import TEMPORARY_TAG, remove_stale_temporaries, write_file
+from c3dxr._records import writer
+from c3dxr._records.writer import STALE_SECONDS, TEMPORARY_TAG, remove_stale_temporaries, write_file
 
 pytestmark = pytest.mark.skipif(os.name != "posix", reason="symlinks, modes and signals as on POSIX")
 
 
-def test_two_exclusive_writers_one_wins(tmp_path: Path) -> None:
-    target = tmp_path / "out.c3d"
-    barrier = threading.Barrier(8)
+@pytest.fixture()
+def no_hard_links(monkeypatch):
+    """A file system without hard links: link() fails as on FAT (EPERM), not with EEXIST."""
+
+    def link(source, target, *args, **kwargs):
+        raise PermissionError(errno.EPERM, "Operation not permitted", str(source), None, str(target))
+
+    monkeypatch.setattr(os, "link", link)
+
+
+def _race(target: Path, count: int = 8) -> list[str]:
+    """``count`` writers without overwrite, released together once each has its temporary file."""
+    barrier = threading.Barrier(count)
     outcomes: list[str] = []
 
     def chunks(k: int):
-        barrier.wait()  # every writer has passed the early check: the link decides
+        barrier.wait()  # every writer has passed the early check: the link or the placeholder decides
         yield bytes([k]) * 1000
 
-    def writer(k: int) -> None:
+    def write(k: int) -> None:
         try:
             write_file(target, chunks(k), fsync=False)
             outcomes.append(f"wrote {k}")
         except FileExistsError:
             outcomes.append("refused")
 
-    threads = [threading.Thread(target=writer, args=(k,)) for k in range(8)]
+    threads = [threading.Thread(target=write, args=(k,)) for k in range(count)]
     for t in threads:
         t.start()
     for t in threads:
         t.join()
+    return outcomes
+
+
+@pytest.mark.parametrize("hard_links", [True, False])
+def test_of_exclusive_writers_one_wins(tmp_path: Path, request, hard_links: bool) -> None:
+    if not hard_links:
+        request.getfixturevalue("no_hard_links")
+    target = tmp_path / "out.c3d"
+    outcomes = _race(target)
     winners = [o for o in outcomes if o.startswith("wrote")]
     assert len(winners) == 1 and outcomes.count("refused") == 7
     assert target.read_bytes() == bytes([int(winners[0].split()[1])]) * 1000
-    assert not list(tmp_path.glob(f"*{TEMPORARY_TAG}"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.c3d"]  # no temporary, no placeholder
+
+
+def test_without_hard_links_existing_names_refused(tmp_path: Path, no_hard_links) -> None:
+    target = tmp_path / "out.c3d"
+    write_file(target, [b"first"], fsync=False)
+    assert target.read_bytes() == b"first"
+    with pytest.raises(FileExistsError):
+        write_file(target, [b"second"], fsync=False)
+    link = tmp_path / "dangling.c3d"
+    link.symlink_to(tmp_path / "nowhere.c3d")
+    with pytest.raises(FileExistsError):  # O_EXCL does not follow the link: the name exists
+        writer._create(tmp_path / "unused", link)  # past the early check, as a racing writer is
+    assert target.read_bytes() == b"first" and link.is_symlink() and not (tmp_path / "nowhere.c3d").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dangling.c3d", "out.c3d"]
+
+
+def test_without_hard_links_a_failed_rename_leaves_no_placeholder(tmp_path: Path, no_hard_links, monkeypatch) -> None:
+    def replace(source, target):
+        raise OSError(errno.EIO, "Input/output error")
+
+    monkeypatch.setattr(os, "replace", replace)
+    with pytest.raises(OSError, match="Input/output error"):
+        write_file(tmp_path / "out.c3d", [b"data"], fsync=False)
+    assert list(tmp_path.iterdir()) == []  # neither the empty placeholder nor the temporary
+
+
+def _old_temporary(folder: Path, pid: int, age: float) -> Path:
+    host = socket.gethostname().replace(".", "_")
+    path = folder / f".out{pid}.c3d.{host}.{pid}.00aa11bb.{TEMPORARY_TAG}"
+    path.write_bytes(b"partial")
+    then = time.time() - age
+    os.utime(path, (then, then))
+    return path
+
+
+def test_writes_remove_stale_temporaries(tmp_path: Path) -> None:
+    dead = _dead_pid()
+    stale = _old_temporary(tmp_path, dead, STALE_SECONDS + 60)
+    recent = _old_temporary(tmp_path, _dead_pid(), 60)  # killed a minute ago: left for now
+    running = _old_temporary(tmp_path, os.getppid(), STALE_SECONDS + 60)  # a live process's: kept
+    write_file(tmp_path / "a.c3d", [b"a"], fsync=False)
+    assert not stale.exists() and recent.exists() and running.exists()
+    again = _old_temporary(tmp_path, dead, STALE_SECONDS + 60)
+    write_file(tmp_path / "b.c3d", [b"b"], fsync=False)  # within the hour: the folder is not listed again
+    assert again.exists()
+    assert sorted(remove_stale_temporaries(tmp_path)) == sorted([again, recent])  # at once, whatever their age
+    assert running.exists()
 
 
 def test_dangling_symlink_is_not_replaced_without_overwrite(tmp_path: Path) -> None:
