@@ -280,10 +280,25 @@ class _Encoder:
         f, p = self.n_frames, self.n_points
         if "axis" in self.ds.dims and self.ds.sizes["axis"] != 3:
             raise C3DError(f"dimension axis has length {self.ds.sizes['axis']}; points need x, y, z")
-        points = self._array("points", ("frame", "point", "axis"), (f, p, 3), np.nan, _floating)
+        points = self._array("points", ("frame", "point", "axis"), (f, p, 3), np.nan, self._point_values)
         residuals = self._array("residuals", ("frame", "point"), (f, p), 0.0, _floating)
         masks = self._array("camera_masks", ("frame", "point"), (f, p), np.uint8(0), _camera_masks)
         return PointData(points, residuals, masks)
+
+    def _point_values(self, values: np.ndarray) -> np.ndarray:
+        """Coordinates as floats; infinite ones refused (naming the points): a C3D point is valid
+        with finite coordinates or invalid, which NaN says (docs/format.md §9.9), and an infinity
+        means neither, in either storage."""
+        values = _floating(values)
+        if not values.size or not np.isinf(values).any():  # one pass, about 1 ms for 24 MB
+            return values
+        points = np.flatnonzero(np.isinf(values).any(axis=(0, 2)))
+        names = ", ".join(_strings(self.ds, "point", "point")[i] for i in points[:5])
+        raise C3DError(
+            f"points {names} hold infinite coordinates ({int(np.isinf(values).any(axis=-1).sum())} in all); a C3D "
+            "point is valid with finite coordinates, or invalid (NaN): set them to NaN to write them as "
+            "invalid, e.g. ds['points'] = ds.points.where(np.isfinite(ds.points))"
+        )
 
     def analogs(self) -> Any:
         shape = (self.n_frames, self.n_sub, self.n_channels)

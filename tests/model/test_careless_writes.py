@@ -191,3 +191,19 @@ def test_subsample_counts_outside_the_format_refused(tmp_path: Path, ds: xr.Data
     )
     with pytest.raises(c3dxr.C3DError, match="subsample has length 70000"):
         c3dxr.to_c3d(many, tmp_path / "out.c3d")
+
+
+@pytest.mark.parametrize("storage", ["float", "integer"])
+@pytest.mark.parametrize("value", [np.inf, -np.inf])
+def test_infinite_coordinates_refused(tmp_path: Path, ds: xr.Dataset, storage: str, value: float) -> None:
+    bad = ds.copy(deep=True)
+    bad.points[4, 1, 2] = value  # point 2 (z) of the fifth frame
+    label = str(bad.point.values[1])
+    out = tmp_path / "out.c3d"
+    with pytest.raises(c3dxr.C3DError, match=rf"points {label} hold infinite coordinates \(1 in all\)"):
+        c3dxr.to_c3d(bad, out, storage=storage)
+    assert not out.exists()
+    # NaN is the format's invalid point: written as such, read back NaN with the rest unchanged
+    fixed = bad.assign(points=bad.points.where(np.isfinite(bad.points)))
+    back = _round_trip(tmp_path, fixed, storage=storage)
+    assert np.isnan(back.points.values[4, 1]).all() and not np.isnan(back.points.values[4, 0]).any()
