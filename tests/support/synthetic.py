@@ -80,6 +80,7 @@ def c3d_bytes(
     unsigned: bool = False,
     first_frame: int = 1,
     extra: Mapping[str, object] | None = None,
+    records: Sequence[Group | Parameter] = (),
 ) -> bytes:
     """A complete C3D file holding these records.
 
@@ -87,7 +88,9 @@ def c3d_bytes(
     ``camera_masks`` are (frame, point) (default: residual 1 step, no cameras); ``analogs`` is
     (frame, subsample, channel) in physical units, stored as
     ``real / (SCALE · GEN_SCALE) + OFFSET``.  ``storage`` is ``"float"`` or ``"int"``; the integer
-    POINT:SCALE defaults to max |coordinate| / 32000 (docs/format.md §9.3).
+    POINT:SCALE defaults to max |coordinate| / 32000 (docs/format.md §9.3).  ``extra`` sets
+    parameters by ``GROUP:NAME``; ``records`` are appended to the section as they are (repeated
+    names too).
     """
     proc: Processor = PROCESSORS[processor]
     points = np.asarray(points, dtype=np.float64)
@@ -144,6 +147,7 @@ def c3d_bytes(
     ]
     for key, value in (extra or {}).items():
         _set(section, key, value)
+    section.records += list(records)
 
     parameter_bytes = encode_parameters(section, proc)
     data_start = 2 + len(parameter_bytes) // BLOCK
