@@ -548,7 +548,7 @@ def child_memory(reader: str, path: Path, warmup: Path) -> None:
     library's lazy imports and first-call state).  The peak is VmHWM after resetting it at the
     baseline; where that is impossible, ru_maxrss (which may then include the imports' peak).
     ``READER-alloc`` instead reports tracemalloc's peak: memory allocated through Python and
-    numpy, which leaves out the pages of a memory-mapped file (and a C++ reader's allocations).
+    numpy, which leaves out the page cache's pages and a C++ reader's allocations.
     """
     allocations = reader.endswith("-alloc")
     fn = READERS[reader.removesuffix("-alloc")]
