@@ -170,7 +170,7 @@ else:  # Windows: a seek and a read under one lock (the duplicates of a descript
             return os.read(fd, length)
 
 
-def read_range(fd: int, offset: int, length: int) -> bytes | bytearray:
+def read_range(fd: int, offset: int, length: int) -> bytes | memoryview:
     """Bytes ``offset:offset + length`` of an open file, by positioned reads: fewer only where the
     file ends sooner (it shrank).  A copy, so no page of the file is touched after it returns."""
     first = _pread(fd, min(length, READ_PIECE), offset)
@@ -181,10 +181,10 @@ def read_range(fd: int, offset: int, length: int) -> bytes | bytearray:
     while done < length:
         piece = _pread(fd, min(length - done, READ_PIECE), offset + done)
         if not piece:
-            return buffer[:done]
+            return memoryview(buffer)[:done]
         buffer[done : done + len(piece)] = piece
         done += len(piece)
-    return buffer
+    return memoryview(buffer)
 
 
 class LocalFile(ByteSource):
@@ -258,7 +258,7 @@ class LocalFile(ByteSource):
         if info.st_mtime_ns != mtime:
             raise C3DError(f"{self.name}: the file changed since it was opened (it was written to in place)")
 
-    def _fetch(self, offset: int, length: int) -> bytes | bytearray:
+    def _fetch(self, offset: int, length: int) -> bytes | memoryview:
         with self._lock:  # a duplicate that a close() in another thread cannot take away mid-read
             fd = os.dup(self._descriptor())
         try:

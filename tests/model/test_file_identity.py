@@ -252,3 +252,20 @@ def test_cut_at_random_moments_of_multithreaded_loads(tmp_path) -> None:
     assert child.returncode == 0, (child.returncode, child.stderr[-2000:])
     loaded, refused = map(int, child.stdout.split())
     assert loaded + refused == 40 and refused > 0
+
+
+def test_reads_in_pieces_and_short_reads(tmp_path, monkeypatch) -> None:
+    """A range longer than one positioned read asks for is read in pieces; a file shorter than
+    the range gives what it holds (the source then refuses it)."""
+    from c3dxr._records import source
+
+    data = np.random.default_rng(9).integers(0, 256, 10_000, dtype=np.uint8).tobytes()
+    path = tmp_path / "bytes.bin"
+    path.write_bytes(data)
+    monkeypatch.setattr(source, "READ_PIECE", 1000)
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        assert bytes(source.read_range(fd, 500, 8000)) == data[500:8500]  # 8 pieces
+        assert bytes(source.read_range(fd, 9500, 2000)) == data[9500:]  # past the end: what there is
+    finally:
+        os.close(fd)
