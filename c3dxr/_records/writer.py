@@ -325,7 +325,8 @@ def remove_stale_temporaries(folder: str | os.PathLike[str], *, older_than: floa
     Every write does this too, for the temporaries last written to more than an hour ago
     (``older_than=3600``), in the folder it wrote into (at most once an hour per folder): the
     age guards against a writer of another PID namespace (a container sharing the folder and
-    the host name), whose process id means nothing here.
+    the host name), whose process id means nothing here.  On Windows nothing is removed:
+    ``os.kill(pid, 0)`` ends a process there instead of asking whether it exists.
 
     Parameters
     ----------
@@ -356,8 +357,9 @@ def remove_stale_temporaries(folder: str | os.PathLike[str], *, older_than: floa
 
 
 def _running(pid: int) -> bool:
-    """Whether a process of that id exists on this host."""
-    if pid == os.getpid():
+    """Whether a process of that id exists on this host (always True on Windows, where
+    ``os.kill(pid, 0)`` would terminate the process instead of asking about it)."""
+    if pid == os.getpid() or os.name == "nt":
         return True
     try:
         os.kill(pid, 0)
