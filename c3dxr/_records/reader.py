@@ -30,6 +30,7 @@ from .source import ByteSource, MemoryBuffer, open_source
 
 LONG_FRAMES_MARK = 65535  # POINT:FRAMES value meaning "see LONG_FRAMES or TRIAL"
 FLOAT32_EXACT = 1 << 24  # float32 holds every whole number below this one; from it on, a count may be rounded
+COUNT_FLOOR = 1024  # points or channels believed whatever the file: their arrays take about 0.3 MB
 
 
 @dataclass
@@ -239,9 +240,6 @@ class C3DFile:
         data_offset = self._data_offset(parameter_block)
         unsigned = [s.upper() for s in self.strings("ANALOG", "FORMAT")][:1] == ["UNSIGNED"]
         available = max(self.size - data_offset, 0)
-        # the smallest a point (4 int16 words) or a channel's samples of a frame take in the data
-        channels = self._believed("ANALOG", channels, available // (2 * subsamples), data_offset)
-        points = self._believed("POINT", points, available // 8, data_offset)
 
         def layout(is_float: bool, n_points: int) -> FrameLayout:
             return FrameLayout(self.processor, is_float, n_points, subsamples, channels, unsigned)
@@ -255,6 +253,7 @@ class C3DFile:
             )
             scale = -1.0 if is_float else 1.0
         is_float = scale < 0
+        points, channels = self._bounded_counts(points, channels, subsamples, 4 if is_float else 2, data_offset)
         if points != h.point_count:
             chosen = points
             if (
@@ -301,26 +300,47 @@ class C3DFile:
             gen_scale=gen_scale,
         )
 
-    def _believed(self, group: str, count: int, stored: int, data_offset: int) -> int:
-        """A point or channel count no larger than the file's bytes justify, so that arrays sized
-        by it stay in proportion to the file: what one frame of the data section can hold
-        (``stored``), or the labels the parameter section spells out (each takes bytes of the
-        file; empty strings declared by dimensions take none).  A real file, with frames or
-        labels, is never cut (docs/format.md §8)."""
-        named = sum(
+    def _bounded_counts(
+        self, points: int, channels: int, subsamples: int, word: int, data_offset: int
+    ) -> tuple[int, int]:
+        """POINT:USED and ANALOG:USED no larger than the file's bytes justify, so that the arrays
+        sized by them (labels, scales, coordinates) stay in proportion to the file.
+
+        A count is believed up to the labels the parameter section spells out (each takes bytes
+        of the file; empty strings declared by dimensions take none), up to COUNT_FLOOR whatever
+        the file, and, when one frame of the data section can hold them, up to what that frame
+        holds (points first, then channels in the bytes left).  A count cut to what a frame
+        holds leaves at least that frame in the file, so the Dataset writes back a file that
+        reads the same; when no frame fits, the counts are cut to the labels or COUNT_FLOOR.
+        Real files, with frames or labels, are never cut (docs/format.md §8).
+        """
+        available = max(self.size - data_offset, 0)
+        named = {group: self._named_labels(group) for group in ("POINT", "ANALOG")}
+        point_cap = max(named["POINT"], COUNT_FLOOR, available // (4 * word))
+        new_points = min(points, point_cap)
+        channel_cap = max(named["ANALOG"], COUNT_FLOOR, (available - 4 * word * new_points) // (subsamples * word))
+        new_channels = min(channels, channel_cap)
+        if word * (4 * new_points + subsamples * new_channels) > available:  # no frame of them: labels or the floor
+            new_points = min(new_points, max(named["POINT"], COUNT_FLOOR))
+            new_channels = min(new_channels, max(named["ANALOG"], COUNT_FLOOR))
+        for group, kind, count, new in (
+            ("POINT", "points", points, new_points),
+            ("ANALOG", "analog channels", channels, new_channels),
+        ):
+            if new < count:
+                report(
+                    self.errors,
+                    f"{self.name}: {count} {kind} declared, more than the file holds (the data section from byte {data_offset} has {available} bytes, {group}:LABELS names {named[group]}); using {new}",
+                )
+        return new_points, new_channels
+
+    def _named_labels(self, group: str) -> int:
+        """How many labels GROUP:LABELS (and LABELS2, …) spell out in bytes of the file."""
+        return sum(
             int(np.prod(p.dims[1:], dtype=np.int64))
             for p in self.parts(group, "LABELS")
             if p.type == CHAR and p.dims and p.dims[0] > 0
         )
-        supported = max(stored, named)
-        if count <= supported:
-            return count
-        kind = "points" if group == "POINT" else "analog channels"
-        report(
-            self.errors,
-            f"{self.name}: {count} {kind} declared, but the data section (from byte {data_offset}, {max(self.size - data_offset, 0)} bytes) holds no frame of them and {group}:LABELS names {named}; using {supported}",
-        )
-        return supported
 
     def _point_rate(self) -> float:
         """POINT:RATE, or the header's frame rate where the parameter is missing or not positive

@@ -3,6 +3,7 @@ open_trials bounded and regular files only."""
 
 from __future__ import annotations
 
+import io
 import os
 import threading
 import tracemalloc
@@ -15,8 +16,10 @@ import xarray as xr
 
 import c3dxr
 from c3dxr._model.rotation import RotationArray
+from c3dxr._records.header import decode_header
 from c3dxr._records.parameter import CHAR, Group, Parameter, ParameterSection, decode_parameters, encode_parameters
 from c3dxr._records.processor import PROCESSORS
+from c3dxr._records.reader import COUNT_FLOOR
 from c3dxr._records.rotation import encode_rotations
 from c3dxr.trial import open_trials
 from tests.support.synthetic import c3d_bytes, patch_header
@@ -71,23 +74,41 @@ def _peak_of_open_and_load(data: bytes) -> tuple[xr.Dataset, int]:
 @pytest.mark.parametrize("storage", ["int", "float"])
 def test_counts_bounded_by_the_file(storage: str) -> None:
     # 65535 channels (ANALOG:USED) or points (POINT:USED and header word 2) in a file of 1.5 KB
-    # (int) or 2 KB (float): header, parameters, then the data from byte 1024 (block 3), which
-    # cannot hold one frame of them.  What it holds is counted in the smallest word (int16):
-    # 512 or 1024 bytes hold 256 or 512 samples of a frame, or 64 or 128 points (4 words each).
-    expected = {"int": {"channel": 256, "point": 64}, "float": {"channel": 512, "point": 128}}[storage]
+    # (int) or 2 KB (float) whose data section (from byte 1024) cannot hold one frame of them,
+    # and whose labels name 2 points and no channel: cut to the floor of 1024 the reader
+    # believes whatever the file.
     for group, dim, extra, header in (
         ("ANALOG", "channel", {"ANALOG:USED": 65535, "ANALOG:RATE": 100.0}, {}),
         ("POINT", "point", {"POINT:USED": 65535}, {"point_count": 65535}),
     ):
         data = patch_header(c3d_bytes(XYZ, storage=storage, extra=extra), **header)
         kind = "analog channels" if group == "ANALOG" else "points"
-        with pytest.raises(c3dxr.C3DError, match=f"65535 {kind} declared, but the data section \\(from byte 1024,"):
+        with pytest.raises(c3dxr.C3DError, match=f"65535 {kind} declared, more than the file holds"):
             c3dxr.open_dataset(data, errors="raise")
         ds, peak = _peak_of_open_and_load(data)
-        assert ds.sizes[dim] == expected[dim] == (len(data) - 1024) // 2 // (4 if group == "POINT" else 1)
-        # the Dataset of a 2 KB file at most a few hundred times its size (before: 18-19 MiB of
-        # labels, scales and offsets for 65535 channels or points)
-        assert peak < 200 * len(data), (group, peak)
+        assert ds.sizes[dim] == COUNT_FLOOR == 1024 and ds.sizes["frame"] == 0
+        # about 0.3 MiB for 1024 labels, scales and the like (before: 18-19 MiB for 65535)
+        assert peak < 2**20, (group, peak)
+
+
+def test_counts_cut_to_one_frame_write_back_the_same() -> None:
+    # 20 frames of 2 points and 250 channels in integer storage: 16 + 500 bytes a frame, 10320
+    # bytes padded to 21 blocks (10752 bytes) after the parameters.  Declaring 65535 channels,
+    # the section holds one frame of (10752 - 16) // 2 = 5368 channels: read so, as one frame.
+    data = c3d_bytes(XYZ, analogs=np.zeros((20, 1, 250)), storage="int", extra={"ANALOG:USED": 65535})
+    data_start = (decode_header(data[:512], PROCESSORS["intel"]).data_start - 1) * 512
+    assert len(data) - data_start == 10752
+    ds = _open(data).load()
+    assert ds.sizes["channel"] == 5368 and ds.sizes["frame"] == 1
+    back = _open(_written(ds)).load()  # the frame written holds the channels: read back the same
+    assert back.sizes == ds.sizes
+    np.testing.assert_array_equal(back.analogs.values, ds.analogs.values)
+
+
+def _written(ds: xr.Dataset) -> bytes:
+    out = io.BytesIO()
+    c3dxr.to_c3d(ds, out)
+    return out.getvalue()
 
 
 def test_counts_kept_for_labelled_channels_and_points_without_frames() -> None:

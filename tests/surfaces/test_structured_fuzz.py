@@ -351,7 +351,9 @@ def _run(label: str, data: bytes, folder: Path) -> tuple[str, str, int]:
     child = context.Process(target=_child, args=(str(path), str(folder), send))
     child.start()
     send.close()
-    result = receive.recv() if receive.poll(WALL_SECONDS) else None
+    result = None
+    with contextlib.suppress(EOFError):  # EOF: the child died without a word (a signal, a cap)
+        result = receive.recv() if receive.poll(WALL_SECONDS) else None
     child.join(5)
     if child.is_alive():
         child.kill()
