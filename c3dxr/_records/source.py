@@ -29,6 +29,7 @@ import io
 import os
 import stat
 import threading
+import weakref
 from collections import OrderedDict
 from pathlib import Path
 from typing import Any
@@ -158,6 +159,7 @@ class MemoryBuffer(ByteSource):
 
 
 READ_PIECE = 1 << 30  # the most one pread asks for (Linux reads at most 2 GiB - 4 KiB at a time)
+OPEN_FILES = 128  # descriptors the local files of a process hold open at once (xarray's file cache size)
 
 if hasattr(os, "pread"):
     _pread = os.pread
@@ -195,10 +197,12 @@ class LocalFile(ByteSource):
     (a :class:`~c3dxr.C3DError`), never a SIGBUS.  After each read the open file's size and
     modification time (``fstat`` of the descriptor held) are checked against those recorded at
     open: a file truncated or rewritten in place is refused instead of read as it is now.  A
-    file replaced by a rename does not disturb a Dataset already open (the descriptor holds the
-    old file), and :meth:`close` lets it go, so the path can then be replaced on every system.
-    Closed or unpickled in another process, the source opens the path again at the next read
-    and refuses it if it is no longer the same file.  The descriptor is the only one held open.
+    file replaced by a rename does not disturb a Dataset already open while its descriptor is
+    held (it holds the old file), and :meth:`close` lets it go, so the path can then be replaced
+    on every system.  Closed, unpickled in another process, or let go because the process's
+    local files hold OPEN_FILES descriptors (the least recently read goes first, as in xarray's
+    file cache), the source opens the path again at the next read and refuses it if it is no
+    longer the same file.  A source that is garbage-collected unclosed closes its descriptor.
     """
 
     def __init__(self, path: str | os.PathLike[str], *, identity: tuple[int, int, int, int] | None = None) -> None:
@@ -206,9 +210,11 @@ class LocalFile(ByteSource):
         self.name = str(path)
         self._lock = threading.Lock()
         self._fd: int | None = None
+        self._closer: weakref.finalize | None = None
         self.identity = identity
         with self._lock:
             self._descriptor()
+        _held_recently(self)
         threads.renew_after_fork(self)
 
     def _descriptor(self) -> int:
@@ -235,6 +241,7 @@ class LocalFile(ByteSource):
             os.close(fd)
             raise
         self._fd, self.identity, self.size = fd, identity, info.st_size
+        self._closer = weakref.finalize(self, os.close, fd)  # closed once: by close(), or when collected
         return fd
 
     def check(self, fd: int) -> None:
@@ -261,6 +268,7 @@ class LocalFile(ByteSource):
     def _fetch(self, offset: int, length: int) -> bytes | memoryview:
         with self._lock:  # a duplicate that a close() in another thread cannot take away mid-read
             fd = os.dup(self._descriptor())
+        _held_recently(self)
         try:
             data = read_range(fd, offset, length)
             self.check(fd)  # after the read: a change before or during it is seen
@@ -270,9 +278,9 @@ class LocalFile(ByteSource):
 
     def close(self) -> None:
         with self._lock:
-            fd, self._fd = self._fd, None
-        if fd is not None:
-            os.close(fd)
+            closer, self._fd, self._closer = self._closer, None, None
+        if closer is not None:
+            closer()
 
     def after_fork(self) -> None:
         """In a forked child: a fresh lock (a thread of the parent may have held this one)."""
@@ -282,11 +290,30 @@ class LocalFile(ByteSource):
         return _opened_again, (str(self.path), self.name, self.identity, self.size)
 
 
+_RECENT: OrderedDict[int, weakref.ref[LocalFile]] = OrderedDict()  # id -> source, least recently read first
+_RECENT_LOCK = threading.Lock()
+
+
+def _held_recently(source: LocalFile) -> None:
+    """Note that ``source`` holds a descriptor and was just read; past OPEN_FILES sources, close
+    the least recently read (outside the sources' own locks, so two cannot wait on each other)."""
+    with _RECENT_LOCK:
+        _RECENT[id(source)] = weakref.ref(source)
+        _RECENT.move_to_end(id(source))
+        let_go = []
+        while len(_RECENT) > OPEN_FILES:
+            other = _RECENT.popitem(last=False)[1]()
+            if other is not None:
+                let_go.append(other)
+    for other in let_go:
+        other.close()
+
+
 def _opened_again(path: str, name: str, identity: tuple[int, int, int, int], size: int) -> LocalFile:
     """A pickled :class:`LocalFile`, opened again at its first read (and checked then)."""
     source = LocalFile.__new__(LocalFile)
     source.path, source.name, source.identity, source.size = Path(path), name, identity, size
-    source._lock, source._fd = threading.Lock(), None
+    source._lock, source._fd, source._closer = threading.Lock(), None, None
     threads.renew_after_fork(source)
     return source
 
