@@ -561,7 +561,7 @@ class C3DFile:
             block = h.data_start
             report(
                 self.errors,
-                f"{name}: POINT:DATA_START is {from_parameter}, header word 9 is {h.data_start}; using the header",
+                f"{name}: POINT:DATA_START is {'missing' if from_parameter is None else from_parameter}, header word 9 is {h.data_start}; using the header",
             )
         elif usable(from_parameter):
             assert from_parameter is not None
