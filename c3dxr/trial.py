@@ -181,16 +181,7 @@ def open_trials(
         stack = _stacked_lazily(datasets, chunks)
     else:
         _check_stack_size(datasets)
-        stack = xr.combine_nested(
-            datasets,
-            concat_dim="trial",
-            join="outer",
-            coords="different",
-            data_vars="all",
-            compat="equals",
-            fill_value=FILL_VALUES,
-            combine_attrs=_common_attrs,
-        )
+        stack = _combined(datasets)
     if skipped:
         stack.attrs["skipped_files"] = [name for name, _ in skipped]
         stack.attrs["skipped_reasons"] = [reason for _, reason in skipped]
@@ -282,16 +273,7 @@ def _stacked_lazily(datasets: list[xr.Dataset], chunks: Any) -> xr.Dataset:
         ds.drop_vars(list(ds.data_vars)).reindex({d: union[d] for d in union if d in ds.dims}, fill_value=FILL_VALUES)
         for ds in datasets
     ]
-    stack = xr.combine_nested(
-        rests,
-        concat_dim="trial",
-        join="outer",
-        coords="different",
-        data_vars="all",
-        compat="equals",
-        fill_value=FILL_VALUES,
-        combine_attrs=_common_attrs,
-    )
+    stack = _combined(rests)
     return stack.assign({name: _stacked(datasets, name, union, sizes, plan) for name in names})
 
 
@@ -406,6 +388,21 @@ def _as_slice(index: np.ndarray) -> slice | np.ndarray:
     if len(index) and index[-1] - index[0] == len(index) - 1 and bool((np.diff(index) == 1).all()):
         return slice(int(index[0]), int(index[-1]) + 1)
     return index
+
+
+def _combined(datasets: list[xr.Dataset]) -> xr.Dataset:
+    """The trials stacked along ``trial``: outer join of the labels, missing values filled with
+    FILL_VALUES, the attributes the trials share."""
+    return xr.combine_nested(
+        datasets,
+        concat_dim="trial",
+        join="outer",
+        coords="different",
+        data_vars="all",
+        compat="equals",
+        fill_value=FILL_VALUES,
+        combine_attrs=_common_attrs,
+    )
 
 
 def _common_attrs(attrs: list[dict[str, Any]], context: Any = None) -> dict[str, Any]:
