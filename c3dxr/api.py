@@ -7,14 +7,13 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterable
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ._model.chunking import chunk_dataset
 from ._model.decode import dataset_from_file
 from ._model.encode import records_from_dataset
 from ._records.reader import C3DFile
-from ._records.sink import is_stream_target, write_target
+from ._records.sink import writable_path, write_target
 from ._records.source import describe, local_path
 from ._records.writer import ScaleMisfit, encode_file, write_file
 from .error import ErrorPolicy
@@ -173,19 +172,13 @@ def to_c3d(
         kind = type(ds).__name__
         hint = " (a DataArray becomes one with .to_dataset())" if isinstance(ds, xr.DataArray) else ""
         raise TypeError(f"to_c3d writes an xarray.Dataset of c3dxr's shape, not a {kind}{hint}")
-    path = local_path(target)
-    if path is not None and not Path(path).parent.is_dir():
-        raise FileNotFoundError(f"cannot write {path}: the folder {Path(path).parent} does not exist")
+    path = writable_path(target)
 
     def write(records: Any) -> None:
         if path is not None:
             write_file(path, encode_file(records), overwrite=overwrite, fsync=fsync)
-        elif is_stream_target(target):
-            write_target(target, encode_file(records), overwrite=overwrite, storage_options=storage_options)
         else:
-            raise TypeError(
-                f"a C3D file is written to a path, a binary file object, an fsspec OpenFile or a URL, not {type(target).__name__}"
-            )
+            write_target(target, encode_file(records), overwrite=overwrite, storage_options=storage_options)
 
     try:  # the Dataset's own integer scales, unchecked: a round trip's values fit them
         write(records_from_dataset(ds, processor=processor, storage=storage, fit_scales=False))

@@ -32,8 +32,7 @@ from ._model.encode import STREAMED, Scales, frame_values, records_from_dataset
 from ._model.words import source_words
 from ._records.frames import PointData, encode_analogs, encode_points
 from ._records.header import BLOCK
-from ._records.sink import is_stream_target, write_target
-from ._records.source import local_path
+from ._records.sink import writable_path, write_target
 from ._records.writer import ENCODE_BYTES, FileRecords, encode_start, keep_source_words, write_file
 from .error import C3DError, C3DWarning
 
@@ -129,16 +128,9 @@ class C3DWriter:
         if "rotations" in template:
             raise C3DError("C3DWriter does not write ROTATION sections; drop the rotations variable, or use to_c3d")
         self.target, self.overwrite, self.fsync, self.storage_options = target, overwrite, fsync, storage_options
-        self.path = local_path(target)
-        if self.path is not None:
-            if not Path(self.path).parent.is_dir():
-                raise FileNotFoundError(f"cannot write {self.path}: the folder {Path(self.path).parent} does not exist")
-            if not overwrite and os.path.lexists(self.path):
-                raise FileExistsError(f"{self.path} exists; pass overwrite=True to replace it")
-        elif not is_stream_target(target):
-            raise TypeError(
-                f"a C3D file is written to a path, a binary file object, an fsspec OpenFile or a URL, not {type(target).__name__}"
-            )
+        self.path = writable_path(target)
+        if self.path is not None and not overwrite and os.path.lexists(self.path):
+            raise FileExistsError(f"{self.path} exists; pass overwrite=True to replace it")
         self.template = template
         self.processor, self.storage = processor, storage or str(template.attrs.get("c3d_storage", "float"))
         records = self._template_records(template)

@@ -15,15 +15,47 @@ from __future__ import annotations
 
 import io
 from collections.abc import Iterable
+from pathlib import Path
 from typing import Any
 
-from .source import describe, is_fsspec_file, is_url, needs_fsspec
+from .source import describe, is_fsspec_file, is_url, local_path, needs_fsspec
 
 
 def is_stream_target(target: Any) -> bool:
     """Whether ``target`` is written here (a file object, an fsspec OpenFile or a URL), not as a
     local path."""
     return is_url(target) or is_fsspec_file(target) or (hasattr(target, "write") and not isinstance(target, str))
+
+
+def writable_path(target: Any) -> str | None:
+    """The local path a C3D file is written to, or None for a target written here.
+
+    Parameters
+    ----------
+    target
+        What a writer was given: a path, a file object, an fsspec OpenFile or a URL.
+
+    Returns
+    -------
+    str or None
+        The path, when ``target`` names a local file.
+
+    Raises
+    ------
+    FileNotFoundError
+        The path's folder does not exist (named, rather than the temporary file inside it).
+    TypeError
+        ``target`` is none of these.
+    """
+    path = local_path(target)
+    if path is not None:
+        if not Path(path).parent.is_dir():
+            raise FileNotFoundError(f"cannot write {path}: the folder {Path(path).parent} does not exist")
+    elif not is_stream_target(target):
+        raise TypeError(
+            f"a C3D file is written to a path, a binary file object, an fsspec OpenFile or a URL, not {type(target).__name__}"
+        )
+    return path
 
 
 def write_target(
