@@ -251,7 +251,7 @@ class _Builder:
     def _rotations(self) -> tuple[dict[str, Any], dict[str, Any]] | None:
         """``rotations`` (frame, rotation_subsample, segment, row, column): the 4x4 local-to-lab
         transforms of the ROTATION section, and ``rotation_reliability``; segments by
-        ROTATION:LABELS.  Lazy like the other variables; frames a short section lacks are NaN."""
+        ROTATION:LABELS (the stored ones in ``segment_label`` when cleaning changed them).  Lazy like the other variables; frames a short section lacks are NaN."""
         rotation = self.c3d.rotations
         if rotation is None:
             return None
@@ -261,10 +261,13 @@ class _Builder:
         labels = self.per_item("ROTATION", "LABELS", rotation.segments, "segment", "")
         descriptions = self.per_item("ROTATION", "DESCRIPTIONS", rotation.segments, "segment_description", "")
         self.consume("ROTATION", ["USED", "DATA_START"], "segment")
+        index = unique_labels(labels, "segment")
         coords = {
-            "segment": ("segment", _string_coord(unique_labels(labels, "segment"))),
+            "segment": ("segment", _string_coord(index)),
             "segment_description": ("segment", _string_coord(descriptions)),
         }
+        if index != labels:
+            coords["segment_label"] = ("segment", _string_coord(labels))
         return variables, coords
 
     def _consume_scaling(self, n_channels: int) -> None:
@@ -370,10 +373,10 @@ class _Builder:
         }
         if any(h.reserved):
             fields["reserved"] = h.reserved.hex()
-        # where POINT:SCALE or POINT:RATE is missing, the header's copy is the only one
-        if self.c3d.parameter("POINT", "SCALE") is None:
+        # where POINT:SCALE or POINT:RATE is missing or holds no number, the header's copy is the one read
+        if self.c3d.real("POINT", "SCALE") is None:
             fields["scale"] = self.c3d.data.scale
-        if self.c3d.parameter("POINT", "RATE") is None:
+        if self.c3d.real("POINT", "RATE") is None:
             fields["frame_rate"] = self.c3d.data.point_rate
         return json.dumps(fields)
 

@@ -141,7 +141,8 @@ HEADER_FIELDS = {  # c3d_header: the header words no parameter holds, and their 
 
 def _header_fields(ds: xr.Dataset) -> dict[str, Any]:
     """The ``c3d_header`` attribute, checked: a JSON object of the header words above, the
-    reserved bytes as hex, and the scale and rate of a file without POINT:SCALE / POINT:RATE."""
+    reserved bytes as hex, and the scale and rate of a file whose POINT:SCALE / POINT:RATE is
+    missing or holds no number."""
     raw = ds.attrs.get(HEADER_ATTR, "{}")
     try:
         fields = json.loads(raw)
@@ -165,15 +166,16 @@ def _header_fields(ds: xr.Dataset) -> dict[str, Any]:
 
 def _scalar(value: Any, key: str, *, strict: bool) -> float | None:
     """A number attribute (POINT:RATE, POINT:SCALE, ANALOG:GEN_SCALE, …) as a float; None when
-    missing.  Text or an array raises C3DError when ``strict``, else is None: a file's Dataset
-    keeps such a value as the file had it (the reader used another one, and so does the writer)."""
+    missing.  Text or an array raises C3DError when ``strict``; else (a file's Dataset keeps
+    such a value as the file had it) an array gives its first number and text None, as the
+    reader took them."""
     if value is None:
         return None
     array = np.asarray(value)
     if array.size != 1 or array.dtype.kind not in "iuf":
         if strict:
             raise C3DError(f"{key}: {value!r} is not a single number")
-        return None
+        return float(array.reshape(-1)[0]) if array.size and array.dtype.kind in "iuf" else None
     return float(array.reshape(()))
 
 
@@ -220,10 +222,6 @@ class _Encoder:
         if name not in PROCESSORS:
             raise C3DError(f"processor must be one of {tuple(PROCESSORS)}, not {name!r}")
         self.processor = PROCESSORS[name]
-        storage = storage or str(ds.attrs.get("c3d_storage", "float"))
-        if storage not in STORAGES:
-            raise C3DError(f"storage must be one of {STORAGES}, not {storage!r}")
-        self.is_float = storage == "float"
         self.layout = _layout(ds)
         self.section = _Section()
         self.from_scratch = LAYOUT_ATTR not in ds.attrs
@@ -234,6 +232,24 @@ class _Encoder:
         self.n_channels = ds.sizes.get("channel", 0)
         if not 1 <= self.n_sub <= 0xFFFF:  # header word 10 is 16-bit; a frame holds at least one sample
             raise C3DError(f"dimension subsample has length {self.n_sub}; a C3D frame holds 1 to 65535 analog samples")
+        storage = storage or str(ds.attrs.get("c3d_storage", "float"))
+        if storage not in STORAGES:
+            raise C3DError(f"storage must be one of {STORAGES}, not {storage!r}")
+        self.is_float = storage == "float"
+        self.overflowing = np.zeros(self.n_channels, dtype=bool) if self.is_float else self._overflowing()
+
+    def _overflowing(self) -> np.ndarray:
+        """Per channel: whether its factor (``channel_scale`` x ANALOG:GEN_SCALE in float32,
+        GEN_SCALE as the reader takes it) is not finite, or makes a 16-bit word decode past
+        float32.  An integer-storage file c3dxr read holds infinities and NaN there, which
+        only the same factor writes back (frames.py picks the words that decode to them)."""
+        if not self._has_channel_numbers("channel_scale"):
+            return np.zeros(self.n_channels, dtype=bool)
+        gen_scale = _scalar(self.ds.attrs.get("ANALOG:GEN_SCALE"), "ANALOG:GEN_SCALE", strict=False)
+        gen_scale = gen_scale if gen_scale is not None and np.isfinite(gen_scale) and gen_scale != 0 else 1.0
+        with np.errstate(over="ignore", invalid="ignore"):
+            factor = (self._channel_numbers("channel_scale", 1.0) * gen_scale).astype(np.float32)
+            return ~np.isfinite(factor * np.float32(65535))
 
     # -- data -----------------------------------------------------------------------------
 
@@ -273,7 +289,8 @@ class _Encoder:
         if sorted(map(str, labels)) != sorted(map(str, wanted)):
             shown = ", ".join(map(str, labels[:8]))
             raise C3DError(f"{dim} labels are {shown}; a C3D file stores {dim} {', '.join(map(str, wanted[:8]))}")
-        order = np.array([list(map(str, labels)).index(str(w)) for w in wanted])
+        position = {label: i for i, label in enumerate(map(str, labels))}
+        order = np.array([position[str(w)] for w in wanted])
         return None if np.array_equal(order, np.arange(len(order))) else order
 
     def point_data(self) -> PointData:
@@ -281,7 +298,7 @@ class _Encoder:
         if "axis" in self.ds.dims and self.ds.sizes["axis"] != 3:
             raise C3DError(f"dimension axis has length {self.ds.sizes['axis']}; points need x, y, z")
         points = self._array("points", ("frame", "point", "axis"), (f, p, 3), np.nan, self._point_values)
-        residuals = self._array("residuals", ("frame", "point"), (f, p), 0.0, _floating)
+        residuals = self._array("residuals", ("frame", "point"), (f, p), 0.0, self._residual_values)
         masks = self._array("camera_masks", ("frame", "point"), (f, p), np.uint8(0), _camera_masks)
         return PointData(points, residuals, masks)
 
@@ -300,30 +317,59 @@ class _Encoder:
             "invalid, e.g. ds['points'] = ds.points.where(np.isfinite(ds.points))"
         )
 
+    def _residual_values(self, values: np.ndarray) -> np.ndarray:
+        """Residuals as floats; infinite ones refused (naming the points), unless the stated
+        POINT:SCALE is so large that the residual byte decodes to an infinity (what such a file
+        reads as): the byte holds 0..255 x |POINT:SCALE|, and larger values are clamped to it."""
+        values = _floating(values)
+        if not values.size or not np.isinf(values).any():
+            return values
+        stated = self.scales.point if self.scales is not None else self.stated_point_scale()
+        magnitude = abs(stated) if stated is not None and np.isfinite(stated) and stated != 0 else 1.0
+        with np.errstate(over="ignore"):
+            held = np.float32(255) * np.float32(magnitude)
+        infinite = np.isneginf(values) if np.isinf(held) else np.isinf(values)
+        if not infinite.any():
+            return values
+        names = ", ".join(_strings(self.ds, "point", "point")[i] for i in np.flatnonzero(infinite.any(axis=0))[:5])
+        raise C3DError(
+            f"residuals of points {names} are infinite ({int(infinite.sum())} in all); the residual byte "
+            f"holds 0 to 255 x |POINT:SCALE| = {held:g}: clip them, or make the points invalid (NaN coordinates)"
+        )
+
     def analogs(self) -> Any:
         shape = (self.n_frames, self.n_sub, self.n_channels)
         return self._array("analogs", ("frame", "subsample", "channel"), shape, 0.0, self._analog_values)
 
     def _analog_values(self, values: np.ndarray) -> np.ndarray:
-        """Analog samples as floats; integer storage refuses NaN and infinities (naming the channels)."""
+        """Analog samples as floats; integer storage refuses NaN and infinities (naming the
+        channels), except where the channel's factor overflows (what such a file reads as)."""
         values = _floating(values)
         if not self.is_float and values.size and not np.isfinite(values).all():
-            channels = np.flatnonzero(~np.isfinite(values).all(axis=(0, 1)))
-            names = ", ".join(_strings(self.ds, "channel", "channel")[i] for i in channels[:5])
-            raise C3DError(
-                f"analogs of channel(s) {names} hold NaN or infinite samples, which integer storage "
-                "cannot hold; write with storage='float', or fill them"
-            )
+            channels = np.flatnonzero(~np.isfinite(values).all(axis=(0, 1)) & ~self.overflowing)
+            if len(channels):
+                names = ", ".join(_strings(self.ds, "channel", "channel")[i] for i in channels[:5])
+                raise C3DError(
+                    f"analogs of channel(s) {names} hold NaN or infinite samples, which integer storage "
+                    "cannot hold; write with storage='float', or fill them"
+                )
         return values
 
     # -- scales ---------------------------------------------------------------------------
+
+    def stated_point_scale(self) -> float | None:
+        """POINT:SCALE as the Dataset states it: the attribute, or where it is missing or text
+        the header's (which the reader took)."""
+        value = _scalar(self.ds.attrs.get("POINT:SCALE"), "POINT:SCALE", strict=self.from_scratch)
+        if value is None:
+            value = _scalar(self.header_fields.get("scale"), "c3d_header scale", strict=True)
+        return value
 
     def point_scale(self, ranges: ValueRanges) -> float:
         """POINT:SCALE: the Dataset's when it suits the storage, else max|value| / 32000."""
         if self.scales is not None:
             return self.scales.point
-        stored = self.ds.attrs.get("POINT:SCALE", self.header_fields.get("scale"))
-        value = _scalar(stored, "POINT:SCALE", strict=self.from_scratch)
+        value = self.stated_point_scale()
         magnitude = abs(value) if value is not None and np.isfinite(value) else 0.0
         if magnitude == 0 and value is not None and not self.from_scratch:
             magnitude = 1.0  # a file's POINT:SCALE of 0 or NaN: the reader used 1 (docs/format.md §6.6)
@@ -364,6 +410,8 @@ class _Encoder:
         fits = np.isfinite(ends).all(axis=0) & (ends.min(axis=0) >= low) & (ends.max(axis=0) <= high)
         fits = np.where(zero, (least == 0) & (most == 0), fits) | empty
         fits &= ~broken
+        # an overflowing factor with the infinities it decodes to: kept, the only one that writes them
+        fits |= self.overflowing & given & ~(np.isfinite(least) & np.isfinite(most))
         largest = np.maximum(np.abs(least), np.abs(most))
         refit = ~fits if given else np.ones(n, dtype=bool)
         offset[refit] = 32768.0 if unsigned else 0.0
@@ -469,15 +517,19 @@ class _Encoder:
         for extra in old[len(pieces) :]:
             self.section.drop(group, extra.name)
 
-    def put_value(self, group: str, name: str, value: float, type_: int) -> None:
-        """A scalar: the stored one kept when equal, else replaced; the stored numeric type is
-        kept when the value fits it (a BYTE count stays BYTE), else ``type_`` is used."""
+    def put_value(self, group: str, name: str, value: float, type_: int, *, header_holds: bool = False) -> None:
+        """A scalar: the stored one kept when equal (an array when its first number is, the one
+        readers take), else replaced; the stored numeric type is kept when the value fits it (a
+        BYTE count stays BYTE), else ``type_`` is used.  ``header_holds``: the header carries
+        the value too, so stored text (which readers pass over for the header's) is kept."""
         old = self.section.get(group, name)
+        if old is not None and not isinstance(old, _Pending) and old.type == CHAR and header_holds:
+            return
         if old is not None and old.type in (BYTE, INT, FLOAT) and fits_type(value, old.type):
             type_ = old.type
             if (
                 not isinstance(old, _Pending)
-                and old.value.size == 1
+                and old.value.size >= 1
                 and float(old.numbers()[0]) == float(stored_number(value, type_))
             ):
                 return
@@ -506,9 +558,9 @@ class _Encoder:
         if self.wants("POINT", "USED", has_points and "POINT" in self.section.ids):
             self.put_value("POINT", "USED", self.n_points, INT)
         if self.wants("POINT", "SCALE"):
-            self.put_value("POINT", "SCALE", scale, FLOAT)
+            self.put_value("POINT", "SCALE", scale, FLOAT, header_holds=True)
         if self.wants("POINT", "RATE"):
-            self.put_value("POINT", "RATE", rate, FLOAT)
+            self.put_value("POINT", "RATE", rate, FLOAT, header_holds=True)
         if self.wants("POINT", "DATA_START"):
             self.put_value("POINT", "DATA_START", 0, INT)  # set when the section size is known
         if self.wants("POINT", "FRAMES", long):
@@ -617,7 +669,7 @@ class _Encoder:
             raise C3DError(f"rotations must hold 4 x 4 matrices, not {matrices.shape[-2:]}")
         shape = matrices.shape[:-2]
         reliability = self._array("rotation_reliability", ("frame", "rotation_subsample", "segment"), shape, 0.0)
-        segments = _strings(ds, "segment", "segment")
+        segments = _labels(ds, "segment", "segment_label")
         self.put_value("ROTATION", "USED", len(segments), INT)
         self.put_value("ROTATION", "DATA_START", 0, INT)
         if self.wants("ROTATION", "RATIO", shape[1] != 1):
@@ -667,8 +719,9 @@ class _Encoder:
         """POINT:RATE: the Dataset's, else the time coordinate's.  An analog-only file may store
         a point rate of 0 and its rate in ANALOG:RATE alone (ezc3d writes such files): that 0
         is kept, and ANALOG:RATE with it."""
-        raw = self.ds.attrs.get("POINT:RATE", self.header_fields.get("frame_rate"))
-        stored = _scalar(raw, "POINT:RATE", strict=self.from_scratch)
+        stored = _scalar(self.ds.attrs.get("POINT:RATE"), "POINT:RATE", strict=self.from_scratch)
+        if stored is None:  # missing, or text: the reader took the header's
+            stored = _scalar(self.header_fields.get("frame_rate"), "c3d_header frame_rate", strict=True)
         if stored is not None and np.isfinite(stored) and stored > 0:
             return stored
         if "time" in self.ds.coords and self.n_frames >= 2:
@@ -708,20 +761,24 @@ class _Encoder:
 
     def _keeps_analog_rate(self, rate: float) -> bool:
         """Whether the stored ANALOG:RATE is written back unchanged although it is not
-        ``rate`` x subsamples: it is not a whole multiple of ``rate``, so the reader lays the
-        samples out by header word 10 (written as the subsamples) and reads them back the same."""
+        ``rate`` x subsamples: the reader gets the same subsamples from it (it rounds a ratio
+        within 0.1% of a whole number), or it is not a whole multiple of ``rate``, so the reader
+        lays the samples out by header word 10 (written as the subsamples)."""
         stored = self.section.get("ANALOG", "RATE")
         if stored is None or isinstance(stored, _Pending) or stored.type != FLOAT or stored.value.size != 1:
             return False
         ratio = float(stored.numbers()[0]) / rate
-        return bool(np.isfinite(ratio) and ratio > 0 and abs(ratio - round(ratio)) > 1e-3 * ratio)
+        if not (np.isfinite(ratio) and ratio > 0):
+            return False
+        return bool(abs(ratio - round(ratio)) > 1e-3 * ratio or round(ratio) == self.n_sub)
 
     def _analog_per_frame(self) -> int:
         """Header word 10, equal to ANALOG:RATE / POINT:RATE as written (docs/format.md §9.2): the
-        subsamples, or 0 for a file without channels whose ANALOG:RATE is 0 or absent (such
-        files store 0; readers take it for 1)."""
+        subsamples, or 0 for a file without channels or subsamples whose ANALOG:RATE is 0 or
+        absent (such files store 0; readers take it for 1)."""
         stored = self.section.get("ANALOG", "RATE")
-        if self.n_channels or (stored is not None and stored.value.size and float(stored.numbers()[0]) > 0):
+        positive = stored is not None and stored.type != CHAR and stored.value.size > 0 and stored.numbers()[0] > 0
+        if self.n_channels or self.n_sub > 1 or positive:
             return self.n_sub
         return 0
 

@@ -615,14 +615,14 @@ static int get_target(PyObject *obj, Buffer *b, Py_ssize_t itemsize, const char 
 }
 
 /* One point's record, as frames.py's encode_points defines it: W = mask << 8 | residual byte (the
- * residual over `divisor`, rounded half to even, clamped to 0..255, 0 if not finite) when X, Y,
+ * residual over `divisor`, rounded half to even, clamped to 0..255, 0 if NaN) when X, Y,
  * Z are all finite, else 0, 0, 0 and W = -1; integer X, Y, Z rounded from value / magnitude,
  * 0 where outside -32768..32767.  Returns whether every integer coordinate fitted. */
 INLINE int encode_record(const float *xyz, float residual, uint8_t mask, int is_int, int swap, float magnitude,
                          float divisor, char *record, Py_ssize_t s2) {
     int valid = (fabsf(xyz[0]) <= FLT_MAX) & (fabsf(xyz[1]) <= FLT_MAX) & (fabsf(xyz[2]) <= FLT_MAX);
     float rr = round_even(residual / divisor);
-    float r = fabsf(rr) <= FLT_MAX ? (rr < 0.0f ? 0.0f : rr > 255.0f ? 255.0f : rr) : 0.0f;
+    float r = rr > 0.0f ? (rr > 255.0f ? 255.0f : rr) : 0.0f; /* NaN compares false: 0 */
     int32_t word = valid ? (int32_t)(mask & 0x7F) << 8 | (int32_t)r : -1;
     if (!is_int) {
         for (int k = 0; k < 3; k++)
@@ -671,9 +671,9 @@ INLINE int encode4(const float *xyz, const float *residual, const uint8_t *mask,
     __m128i keep = _mm_castps_si128(valid);
 
     __m128 rr = _mm_div_ps(_mm_loadu_ps(residual), divisor);
-    __m128 r_finite = _mm_cmple_ps(_mm_and_ps(rr, magnitude_mask), largest);
+    __m128 r_number = _mm_cmpord_ps(rr, rr);
     rr = _mm_max_ps(_mm_min_ps(rr, _mm_set1_ps(255.0f)), _mm_setzero_ps()); /* NaN: masked out next */
-    __m128i r = _mm_and_si128(_mm_cvtps_epi32(rr), _mm_castps_si128(r_finite));
+    __m128i r = _mm_and_si128(_mm_cvtps_epi32(rr), _mm_castps_si128(r_number));
     int32_t four_masks;
     memcpy(&four_masks, mask, 4);
     __m128i m = _mm_unpacklo_epi8(_mm_cvtsi32_si128(four_masks), _mm_setzero_si128());
@@ -745,7 +745,7 @@ PyDoc_STRVAR(encode_points_doc,
              "encode_points(xyz, residuals, masks, kind, swap, magnitude, records) -> bool\n\n"
              "Points into records (frame, point, 4 words; IEEE or int16 kinds): a point with X, Y, Z\n"
              "all finite gets W = mask << 8 | residual byte (the residual over magnitude, rounded\n"
-             "half to even, 0..255), integer X, Y, Z rounded from value / magnitude; any other point\n"
+             "half to even, clamped to 0..255, NaN 0), integer X, Y, Z rounded from value / magnitude; any other point\n"
              "0, 0, 0 and W = -1.  xyz float32 (frame, point, 3), residuals float32 and masks uint8\n"
              "(frame, point).  False (records then partly written) when an integer coordinate falls\n"
              "outside -32768..32767.");

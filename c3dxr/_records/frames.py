@@ -322,7 +322,7 @@ def encode_points(data: PointData, layout: FrameLayout, scale: float, out: np.nd
 
     Invalid points (NaN coordinates) are written with coordinates 0 and W = -1.  Valid points
     get W = mask << 8 | residual byte, the residual rounded in units of ``|scale|`` and clamped
-    to 0..255; integer coordinates are rounded (never truncated) to ``value / |scale|``.  The
+    to 0..255 (an infinite one too; NaN is 0); integer coordinates are rounded (never truncated) to ``value / |scale|``.  The
     work is in the values' own precision (float32 for a decoded Dataset: a decoded value is
     within 1e-7 relative of stored x scale, far from the half step where rounding could
     change).  ``out`` (the frames' field) is written in place.
@@ -347,7 +347,7 @@ def encode_points(data: PointData, layout: FrameLayout, scale: float, out: np.nd
         if magnitude:
             residual /= magnitude
         np.rint(residual, out=residual)
-        residual[~np.isfinite(residual)] = 0
+        residual[np.isnan(residual)] = 0
         np.clip(residual, 0, 255, out=residual)
     word = np.asarray(data.camera_masks).astype(np.int32) & 0x7F
     word <<= 8
@@ -372,6 +372,26 @@ def encode_points(data: PointData, layout: FrameLayout, scale: float, out: np.nd
     return out
 
 
+def _words_decoding_to(
+    values: np.ndarray, stored: np.ndarray, layout: FrameLayout, factor: np.ndarray, offset: np.ndarray
+) -> None:
+    """Integer words for the infinite samples of ``values``, set in ``stored``: the highest,
+    lowest or offset word, the first that decode_analogs turns into the sample.  Only a factor
+    that is itself not finite, or large enough for a word to decode past float32, has such
+    words (a file c3dxr read holds them); a sample no word decodes to is left infinite, for
+    the range check to refuse.  (NaN is stored as 0, as the compiled codec stores it.)"""
+    low, high = _analog_range(layout)
+    offset32 = np.broadcast_to(offset.astype(np.float32), values.shape[-1:])
+    factor32 = np.broadcast_to(factor.astype(np.float32), values.shape[-1:])
+    wanted = np.isinf(values)
+    for word in (np.full_like(offset32, high), np.full_like(offset32, low), np.clip(np.rint(offset32), low, high)):
+        decoded = (word - offset32) * factor32  # float32, as decode_analogs computes it
+        found = wanted & (decoded == values)
+        stored[found] = np.broadcast_to(word, values.shape)[found]
+        wanted &= ~found
+    stored[wanted] = np.inf
+
+
 def encode_analogs(
     values: np.ndarray,
     layout: FrameLayout,
@@ -385,7 +405,8 @@ def encode_analogs(
     ``stored = real / (SCALE x GEN_SCALE) + OFFSET``: none of it when the factors are 1 and 0;
     float64 for float storage (so a decoded float sample encodes back to its stored value);
     the values' own precision for integer storage (float32 for a decoded Dataset, where the
-    rounding to whole numbers has room to spare).
+    rounding to whole numbers has room to spare).  Where an integer factor is so large that
+    words decode to infinities, infinite samples get such words.
     """
     factor = (np.asarray(scale, np.float64) * gen_scale).astype(np.float32)
     factor = np.where(factor == 0, np.float32(1), factor)  # SCALE 0: every sample decodes to 0
@@ -395,7 +416,10 @@ def encode_analogs(
         out = np.empty(np.shape(values), dtype=layout.dtype["analogs"].base)
     values = np.asarray(values)
     codec = _codec(out, values)
-    if codec is not None and values.dtype == np.float32 and out.ndim == 3 and not layout.vax:
+    with np.errstate(over="ignore", invalid="ignore"):  # a factor whose words decode past float32
+        overflowing = not layout.is_float and not np.isfinite(factor * np.float32(65535)).all()
+    compiled = values.dtype == np.float32 and out.ndim == 3 and not layout.vax and not overflowing
+    if codec is not None and compiled:
         offset64, factor32 = _per_channel(offset, out.shape[-1]), _per_channel(factor, out.shape[-1])
         kind = _word_kind(layout, analog=True)
         if not codec.encode_analogs(values, kind, _swap(layout), identity, offset64, factor32, out):
@@ -413,6 +437,8 @@ def encode_analogs(
         if not identity:
             stored /= factor.astype(stored.dtype)
             stored += offset.astype(stored.dtype)
+        if overflowing:
+            _words_decoding_to(values, stored, layout, factor, offset)
         stored[np.isnan(stored)] = 0  # a missing sample is stored as the offset's zero
         np.rint(stored, out=stored)
     low, high = _analog_range(layout)

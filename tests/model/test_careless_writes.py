@@ -207,3 +207,24 @@ def test_infinite_coordinates_refused(tmp_path: Path, ds: xr.Dataset, storage: s
     fixed = bad.assign(points=bad.points.where(np.isfinite(bad.points)))
     back = _round_trip(tmp_path, fixed, storage=storage)
     assert np.isnan(back.points.values[4, 1]).all() and not np.isnan(back.points.values[4, 0]).any()
+
+
+@pytest.mark.parametrize("storage", ["float", "integer"])
+@pytest.mark.parametrize("value", [np.inf, -np.inf])
+def test_infinite_residuals_refused(tmp_path: Path, ds: xr.Dataset, storage: str, value: float) -> None:
+    bad = ds.copy(deep=True)
+    bad.residuals[2, 0] = value  # before: written as residual 0, silently
+    label = str(bad.point.values[0])
+    with pytest.raises(c3dxr.C3DError, match=rf"residuals of points {label} are infinite \(1 in all\)"):
+        c3dxr.to_c3d(bad, tmp_path / "out.c3d", storage=storage)
+    assert not (tmp_path / "out.c3d").exists()
+
+
+def test_residuals_of_a_scale_past_float32_write_back(tmp_path: Path) -> None:
+    # |POINT:SCALE| 3e36: residual byte b reads b x 3e36 in float32, an infinity from b = 114 up
+    residuals = np.array([[3e36, 3e38, np.inf]] * 2)  # bytes 1, 100 and (clamped) 255
+    data = c3d_bytes(XYZ[:2, :1].repeat(3, axis=1), residuals=residuals, point_scale=-3e36)
+    ds = _read(tmp_path, data)
+    np.testing.assert_array_equal(ds.residuals.values[0], np.float32([3e36, np.float32(100) * np.float32(3e36), np.inf]))
+    back = _round_trip(tmp_path, ds)
+    np.testing.assert_array_equal(back.residuals.values, ds.residuals.values)
