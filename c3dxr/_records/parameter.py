@@ -295,6 +295,8 @@ def encode_parameters(section: ParameterSection, processor: Processor) -> bytes:
     """Encode records into a parameter section, zero-padded to whole blocks.
 
     The block count byte is computed; the last record's offset is 0, which ends the section.
+    A record larger than its 16-bit offset can reach (65535 bytes) is written last, where no
+    offset is needed; two such records are refused.
     """
     chunks = []
     for record in section.records:
@@ -318,11 +320,16 @@ def encode_parameters(section: ParameterSection, processor: Processor) -> bytes:
             value = _encode_value(record, processor)
             body = bytes([record.type & 0xFF, len(record.dims), *record.dims]) + value + bytes([len(desc)]) + desc
         chunks.append((head + name, body))
+    # a record's 16-bit offset cannot reach past 65535 bytes: a larger one can only be the last
+    large = [i for i, (_, body) in enumerate(chunks) if len(body) + 2 > 0xFFFF]
+    if len(large) > 1:
+        names = ", ".join(repr(chunks[i][0][2:].decode()) for i in large[:5])
+        raise C3DError(f"parameter section: records {names} are larger than 65535 bytes; only the last one may be")
+    if large:
+        chunks.append(chunks.pop(large[0]))
     out = bytearray(b"\x00\x00\x00\x00")
     for i, (head, body) in enumerate(chunks):
         offset = 0 if i == len(chunks) - 1 else len(body) + 2
-        if offset > 0xFFFF:
-            raise C3DError(f"parameter section: record {head[2:]!r} is larger than 65535 bytes")
         out += head + np.array([offset], dtype=processor.uint16).tobytes() + body
     blocks = max(1, -(-len(out) // BLOCK))
     if blocks > MAX_BLOCKS:

@@ -225,6 +225,8 @@ def test_residuals_of_a_scale_past_float32_write_back(tmp_path: Path) -> None:
     residuals = np.array([[3e36, 3e38, np.inf]] * 2)  # bytes 1, 100 and (clamped) 255
     data = c3d_bytes(XYZ[:2, :1].repeat(3, axis=1), residuals=residuals, point_scale=-3e36)
     ds = _read(tmp_path, data)
-    np.testing.assert_array_equal(ds.residuals.values[0], np.float32([3e36, np.float32(100) * np.float32(3e36), np.inf]))
+    np.testing.assert_array_equal(
+        ds.residuals.values[0], np.float32([3e36, np.float32(100) * np.float32(3e36), np.inf])
+    )
     back = _round_trip(tmp_path, ds)
     np.testing.assert_array_equal(back.residuals.values, ds.residuals.values)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import struct
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -18,6 +19,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from c3dxr import C3DError
 from c3dxr._records.frames import FrameLayout, PointData, decode_analogs, decode_points, encode_analogs, encode_points
 from c3dxr._records.header import BLOCK, EVENT_SLOTS, Header, decode_header, encode_header
 from c3dxr._records.parameter import (
@@ -222,8 +224,6 @@ def test_header_word_positions() -> None:
 
 
 def test_header_too_short_is_an_error() -> None:
-    from c3dxr import C3DError
-
     with pytest.raises(C3DError):
         decode_header(bytes(100), PROCESSORS["intel"])
 
@@ -353,6 +353,21 @@ def test_parameter_record_bytes_match_the_format_notes() -> None:
     body = body[13:]
     # The last record's offset is 0 (end of section) where the example of docs/format.md §5.3 has 11.
     assert body.startswith(bytes.fromhex("06 01") + b"LABELS" + bytes.fromhex("00 00 FF 02 02 02") + b"a bb" + b"\x00")
+
+
+def test_a_record_past_65535_bytes_is_written_last() -> None:
+    # an INT array of 255 x 255 values takes 130 050 bytes, past what a record's 16-bit offset
+    # of the next record can say: only the last record (offset 0) can be that large
+    big = Parameter(1, "USED", INT, (255, 255), np.ones((255, 255), np.int16))
+    after = Parameter(1, "ZERO", INT, (2,), np.array([1, 10], np.int16))
+    section = ParameterSection(records=[Group(1, "FORCE_PLATFORM"), big, after])
+    raw = encode_parameters(section, PROCESSORS["intel"])
+    decoded = decode_parameters(raw, PROCESSORS["intel"], errors="raise")
+    assert [r.name for r in decoded.records] == ["FORCE_PLATFORM", "ZERO", "USED"]
+    np.testing.assert_array_equal(decoded.get("FORCE_PLATFORM", "USED").value, big.value)
+    two = ParameterSection(records=[Group(1, "FORCE_PLATFORM"), big, replace(big, name="CORNERS"), after])
+    with pytest.raises(C3DError, match="records 'USED', 'CORNERS' are larger than 65535 bytes"):
+        encode_parameters(two, PROCESSORS["intel"])
 
 
 # -- frames ----------------------------------------------------------------------------------

@@ -44,7 +44,9 @@ from c3dxr._records.parameter import CHAR, INT, Group, Parameter, decode_paramet
 from c3dxr._records.processor import PROCESSORS
 from tests.support.synthetic import c3d_bytes, char_parameter, parameter, patch_header
 
-CASES = 60  # seeded cases (plus the named ones); 1 to 3 s each (3 opens, 2 writes, 3 CLI runs)
+# seeded cases (plus the named ones); 1 to 3 s each (3 opens, 2 writes, 3 CLI runs).  More for a
+# longer search: C3DXR_FUZZ_CASES=600 pytest tests/surfaces/test_structured_fuzz.py -s
+CASES = int(os.environ.get("C3DXR_FUZZ_CASES", "60"))
 SEED = "c3dxr-structured-fuzz"
 MEMORY_BASE = 96 * 2**20  # bytes: labels and per-channel arrays of up to 65535 items, a write's buffers
 MEMORY_PER_BYTE = 40  # decoded frames are a small multiple of the stored bytes
