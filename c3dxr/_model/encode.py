@@ -25,7 +25,7 @@ import xarray as xr
 from .._records.frames import FrameLayout, PointData
 from .._records.header import EVENT_SLOTS, LABEL_KEY, Header
 from .._records.parameter import BYTE, CHAR, FLOAT, INT, Group, Parameter, ParameterSection, fits_type, stored_number
-from .._records.processor import PROCESSORS
+from .._records.processor import PROCESSORS, VAX_MAX
 from .._records.rotation import encode_rotations
 from .._records.writer import FileRecords
 from ..error import C3DError, C3DWarning, user_stack_level
@@ -236,20 +236,24 @@ class _Encoder:
         if storage not in STORAGES:
             raise C3DError(f"storage must be one of {STORAGES}, not {storage!r}")
         self.is_float = storage == "float"
-        self.overflowing = np.zeros(self.n_channels, dtype=bool) if self.is_float else self._overflowing()
+        self.vax = self.is_float and self.processor.name == "dec"  # VAX floats: no infinity
+        self.overflowing = self._overflowing(VAX_MAX if self.is_float else 65535)
 
-    def _overflowing(self) -> np.ndarray:
+    def _overflowing(self, largest_word: float) -> np.ndarray:
         """Per channel: whether its factor (``channel_scale`` x ANALOG:GEN_SCALE in float32,
-        GEN_SCALE as the reader takes it) is not finite, or makes a 16-bit word decode past
-        float32.  An integer-storage file c3dxr read holds infinities and NaN there, which
-        only the same factor writes back (frames.py picks the words that decode to them)."""
+        GEN_SCALE as the reader takes it) is not finite, or makes the largest stored word
+        decode past float32.  A file c3dxr read holds infinities there (and NaN, in integer
+        storage), which only the same factor writes back: frames.py picks the integer words
+        that decode to them, and a VAX float clamps to its largest."""
         if not self._has_channel_numbers("channel_scale"):
             return np.zeros(self.n_channels, dtype=bool)
         gen_scale = _scalar(self.ds.attrs.get("ANALOG:GEN_SCALE"), "ANALOG:GEN_SCALE", strict=False)
         gen_scale = gen_scale if gen_scale is not None and np.isfinite(gen_scale) and gen_scale != 0 else 1.0
         with np.errstate(over="ignore", invalid="ignore"):
             factor = (self._channel_numbers("channel_scale", 1.0) * gen_scale).astype(np.float32)
-            return ~np.isfinite(factor * np.float32(65535))
+            past = ~np.isfinite(factor * np.float32(largest_word))
+        # float storage replaces a factor that is itself not finite (by 1), so its values stand alone
+        return past & np.isfinite(factor) if self.is_float else past
 
     # -- data -----------------------------------------------------------------------------
 
@@ -342,16 +346,21 @@ class _Encoder:
         return self._array("analogs", ("frame", "subsample", "channel"), shape, 0.0, self._analog_values)
 
     def _analog_values(self, values: np.ndarray) -> np.ndarray:
-        """Analog samples as floats; integer storage refuses NaN and infinities (naming the
-        channels), except where the channel's factor overflows (what such a file reads as)."""
+        """Analog samples as floats; integer storage refuses NaN and infinities, DEC float
+        storage infinities (naming the channels), except where the channel's factor overflows
+        (what such a file reads as).  IEEE floats hold both, and a VAX float NaN."""
         values = _floating(values)
-        if not self.is_float and values.size and not np.isfinite(values).all():
-            channels = np.flatnonzero(~np.isfinite(values).all(axis=(0, 1)) & ~self.overflowing)
+        if self.is_float and not self.vax or not values.size:
+            return values
+        unheld = np.isinf(values) if self.vax else ~np.isfinite(values)
+        if unheld.any():
+            channels = np.flatnonzero(unheld.any(axis=(0, 1)) & ~self.overflowing)
             if len(channels):
                 names = ", ".join(_strings(self.ds, "channel", "channel")[i] for i in channels[:5])
+                held, advice = ("infinite", "processor='intel'") if self.vax else ("NaN or infinite", "storage='float'")
                 raise C3DError(
-                    f"analogs of channel(s) {names} hold NaN or infinite samples, which integer storage "
-                    "cannot hold; write with storage='float', or fill them"
+                    f"analogs of channel(s) {names} hold {held} samples, which "
+                    f"{'DEC float' if self.vax else 'integer'} storage cannot hold; write with {advice}, or fill them"
                 )
         return values
 

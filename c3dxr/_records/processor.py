@@ -17,6 +17,7 @@ import numpy as np
 
 _FRACTION_BITS = 23
 _VAX_BIAS = 129  # value = (1 + f / 2**23) * 2**(e - 129)
+VAX_MAX = float(np.ldexp(2.0 - 2.0**-23, 126))  # the largest VAX F float, exponent 255 (just under 2**127)
 
 
 def vax_to_float(raw: np.ndarray) -> np.ndarray:
@@ -43,8 +44,9 @@ def vax_to_float(raw: np.ndarray) -> np.ndarray:
 def float_to_vax(values: np.ndarray) -> np.ndarray:
     """Encode floats as VAX F floats held as little-endian uint32 words, rounding to nearest.
 
-    Zero, NaN and magnitudes below 2**-128 become the VAX zero (the format has no NaN, no
-    infinity and no denormals); magnitudes beyond the VAX range clamp to its largest value.
+    Zero and magnitudes below 2**-128 become the VAX zero (the format has no infinity and no
+    denormals), NaN the reserved operand (sign set, exponent 0), which :func:`vax_to_float`
+    reads as NaN; magnitudes beyond the VAX range clamp to its largest value, VAX_MAX.
     """
     v = np.asarray(values, dtype=np.float64)
     finite = np.isfinite(v)
@@ -63,7 +65,8 @@ def float_to_vax(values: np.ndarray) -> np.ndarray:
     high = (sign << 15) | (exponent << 7) | (fraction >> 16)
     low = fraction & 0xFFFF
     words = ((low << 16) | high).astype(np.uint32)
-    return np.where(zero, np.uint32(0), words).astype(np.uint32)
+    words = np.where(zero, np.uint32(0), words)
+    return np.where(np.isnan(v), np.uint32(0x8000), words).astype(np.uint32)
 
 
 @dataclass(frozen=True)

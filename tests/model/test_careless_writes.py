@@ -230,3 +230,25 @@ def test_residuals_of_a_scale_past_float32_write_back(tmp_path: Path) -> None:
     )
     back = _round_trip(tmp_path, ds)
     np.testing.assert_array_equal(back.residuals.values, ds.residuals.values)
+
+
+def test_dec_float_storage_holds_nan_and_refuses_infinities(tmp_path: Path) -> None:
+    ds = _read(tmp_path, c3d_bytes(XYZ, analogs=ANALOGS, processor="dec"))
+    nan = ds.copy(deep=True)
+    nan.analogs[3, 1, 1] = np.nan  # stored as the VAX reserved operand, which reads as NaN
+    back = _round_trip(tmp_path, nan)
+    np.testing.assert_array_equal(back.analogs.values, nan.analogs.values)
+    infinite = ds.copy(deep=True)
+    infinite.analogs[3, 1, 1] = np.inf  # before: written as the largest VAX float, 1.7e38
+    with pytest.raises(c3dxr.C3DError, match="channel.s. A2 hold infinite samples, which DEC float storage"):
+        c3dxr.to_c3d(infinite, tmp_path / "inf.c3d")
+    assert not (tmp_path / "inf.c3d").exists()
+
+
+def test_dec_float_words_decoding_past_float32_write_back(tmp_path: Path) -> None:
+    # ANALOG:SCALE 10: the stored VAX float 1.7e38 reads 1.7e39, an infinity in float32
+    analogs = np.array([[[1e38, 1.0]], [[1.7e39, 2.0]]])
+    ds = _read(tmp_path, c3d_bytes(XYZ[:2], analogs=analogs, processor="dec", analog_scale=[10.0, 1.0]))
+    assert np.isposinf(ds.analogs.values[1, 0, 0]) and ds.analogs.values[0, 0, 0] == np.float32(1e38)
+    back = _round_trip(tmp_path, ds)
+    np.testing.assert_array_equal(back.analogs.values, ds.analogs.values)

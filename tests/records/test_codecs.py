@@ -110,7 +110,9 @@ def test_vax_extremes_are_exact_in_float64(hexbytes: str, value: float) -> None:
 
 def test_vax_underflow_and_overflow() -> None:
     assert vax_bytes(2.0**-129) == bytes(4)  # below the smallest VAX number: zero
-    assert vax_bytes(math.nan) == bytes(4)  # no VAX NaN
+    # no VAX NaN: the reserved operand (sign set, exponent 0), which reads back as NaN
+    assert vax_bytes(math.nan) == bytes.fromhex("00 80 00 00")
+    assert math.isnan(from_vax_bytes(vax_bytes(math.nan)))
     assert vax_bytes(1e38 * 10) == bytes.fromhex("FF 7F FF FF")  # clamps to the largest
     assert vax_bytes(-math.inf) == bytes.fromhex("FF FF FF FF")
 
