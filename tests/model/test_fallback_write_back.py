@@ -62,6 +62,16 @@ def test_array_point_scale_uses_and_keeps_its_first_number(tmp_path: Path) -> No
     np.testing.assert_array_equal(back.attrs["POINT:SCALE"], [-0.5, np.inf])
 
 
+def test_array_gen_scale_uses_and_keeps_its_first_number(tmp_path: Path) -> None:
+    # stored = real / (SCALE x 2); the reader takes GEN_SCALE's first number, 2 (the writer took 1)
+    analogs = RNG.uniform(-1, 1, (12, 2, 1))
+    gen = np.array([2.0, np.inf], np.float32)
+    data = c3d_bytes(XYZ, analogs=analogs, analog_scale=[0.5], gen_scale=2.0, extra={"ANALOG:GEN_SCALE": gen})
+    ds, back, _ = _write_back(tmp_path, data)
+    np.testing.assert_allclose(ds.analogs.values, analogs, rtol=1e-6)
+    np.testing.assert_array_equal(back.attrs["ANALOG:GEN_SCALE"], gen)
+
+
 def test_text_analog_rate_without_channels_writes_back(tmp_path: Path) -> None:
     # before: "parameter RATE is char, not a number" from the header's word 10
     ds, back, _ = _write_back(tmp_path, c3d_bytes(XYZ, extra={"ANALOG:RATE": "fast"}))
