@@ -251,7 +251,8 @@ class _Builder:
     def _rotations(self) -> tuple[dict[str, Any], dict[str, Any]] | None:
         """``rotations`` (frame, rotation_subsample, segment, row, column): the 4x4 local-to-lab
         transforms of the ROTATION section, and ``rotation_reliability``; segments by
-        ROTATION:LABELS (the stored ones in ``segment_label`` when cleaning changed them).  Lazy like the other variables; frames a short section lacks are NaN."""
+        ROTATION:LABELS (the stored ones in ``segment_label`` when cleaning changed them).  Lazy
+        like the other variables; frames a short section lacks are NaN."""
         rotation = self.c3d.rotations
         if rotation is None:
             return None

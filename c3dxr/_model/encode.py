@@ -247,13 +247,16 @@ class _Encoder:
         that decode to them, and a VAX float clamps to its largest."""
         if not self._has_channel_numbers("channel_scale"):
             return np.zeros(self.n_channels, dtype=bool)
-        gen_scale = _scalar(self.ds.attrs.get("ANALOG:GEN_SCALE"), "ANALOG:GEN_SCALE", strict=False)
-        gen_scale = gen_scale if gen_scale is not None and np.isfinite(gen_scale) and gen_scale != 0 else 1.0
         with np.errstate(over="ignore", invalid="ignore"):
-            factor = (self._channel_numbers("channel_scale", 1.0) * gen_scale).astype(np.float32)
+            factor = (self._channel_numbers("channel_scale", 1.0) * self.gen_scale()).astype(np.float32)
             past = ~np.isfinite(factor * np.float32(largest_word))
         # float storage replaces a factor that is itself not finite (by 1), so its values stand alone
         return past & np.isfinite(factor) if self.is_float else past
+
+    def gen_scale(self) -> float:
+        """ANALOG:GEN_SCALE as the reader uses it: 1 when missing, 0 or not finite (docs/format.md §6.6)."""
+        value = _scalar(self.ds.attrs.get("ANALOG:GEN_SCALE"), "ANALOG:GEN_SCALE", strict=self.from_scratch)
+        return value if value is not None and np.isfinite(value) and value != 0 else 1.0
 
     # -- data -----------------------------------------------------------------------------
 
@@ -584,9 +587,7 @@ class _Encoder:
             units = ds["points"].attrs.get("units", "mm") if "points" in ds else "mm"
             self.put_strings("POINT", "UNITS", [str(units)], vector=False)
 
-        # as the reader uses it: 1 when missing, 0 or not finite (docs/format.md §6.6)
-        gen_scale = _scalar(ds.attrs.get("ANALOG:GEN_SCALE"), "ANALOG:GEN_SCALE", strict=self.from_scratch)
-        gen_scale = gen_scale if gen_scale is not None and np.isfinite(gen_scale) and gen_scale != 0 else 1.0
+        gen_scale = self.gen_scale()
         unsigned = str(ds.attrs.get("ANALOG:FORMAT", "")).strip().upper() == "UNSIGNED"
         analog_scale, analog_offset = self.analog_scaling(ranges, gen_scale, unsigned)
         if self.wants("ANALOG", "USED", has_channels and "ANALOG" in self.section.ids):

@@ -745,8 +745,8 @@ PyDoc_STRVAR(encode_points_doc,
              "encode_points(xyz, residuals, masks, kind, swap, magnitude, records) -> bool\n\n"
              "Points into records (frame, point, 4 words; IEEE or int16 kinds): a point with X, Y, Z\n"
              "all finite gets W = mask << 8 | residual byte (the residual over magnitude, rounded\n"
-             "half to even, clamped to 0..255, NaN 0), integer X, Y, Z rounded from value / magnitude; any other point\n"
-             "0, 0, 0 and W = -1.  xyz float32 (frame, point, 3), residuals float32 and masks uint8\n"
+             "half to even, clamped to 0..255, NaN 0), integer X, Y, Z rounded from value /\n"
+             "magnitude; any other point 0, 0, 0 and W = -1.  xyz float32 (frame, point, 3), residuals float32 and masks uint8\n"
              "(frame, point).  False (records then partly written) when an integer coordinate falls\n"
              "outside -32768..32767.");
 

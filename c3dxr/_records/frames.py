@@ -322,8 +322,8 @@ def encode_points(data: PointData, layout: FrameLayout, scale: float, out: np.nd
 
     Invalid points (NaN coordinates) are written with coordinates 0 and W = -1.  Valid points
     get W = mask << 8 | residual byte, the residual rounded in units of ``|scale|`` and clamped
-    to 0..255 (an infinite one too; NaN is 0); integer coordinates are rounded (never truncated) to ``value / |scale|``.  The
-    work is in the values' own precision (float32 for a decoded Dataset: a decoded value is
+    to 0..255 (an infinite one too; NaN is 0); integer coordinates are rounded (never
+    truncated) to ``value / |scale|``.  The work is in the values' own precision (float32 for a decoded Dataset: a decoded value is
     within 1e-7 relative of stored x scale, far from the half step where rounding could
     change).  ``out`` (the frames' field) is written in place.
     """
